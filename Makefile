@@ -1,0 +1,50 @@
+# MeshOn developer commands. `make demo` and `make test` set everything up on first use.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.meshon-installed
+TORCH := torch==2.13.0
+DEB_PACKAGES := libusb-1.0-0 libgl1 libgomp1   # shared libraries the Open3D wheel links against
+
+.PHONY: help setup system-deps demo test test-all lint check-examples bench clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
+
+setup: $(STAMP)  ## create .venv (torch first, then meshon with dev extras)
+
+$(STAMP): pyproject.toml
+	@$(MAKE) --no-print-directory system-deps
+	$(PYTHON) -m venv $(VENV)
+	echo "$(TORCH)" > $(VENV)/constraints.txt
+	$(BIN)/pip install --quiet "$(TORCH)"
+	$(BIN)/pip install --quiet -c $(VENV)/constraints.txt -e ".[dev]"
+	touch $(STAMP)
+
+system-deps:  ## install (as root) or demand the Debian packages Open3D needs
+	@if ! command -v dpkg >/dev/null; then \
+	  echo "note: not a Debian system; make sure the libraries of: $(DEB_PACKAGES) are installed"; exit 0; fi; \
+	missing=""; for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -z "$$missing" ]; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	else echo "error: Open3D needs the Debian packages:$$missing"; \
+	     echo "       install them with: sudo apt-get install -y$$missing"; exit 1; fi
+
+demo: $(STAMP)  ## fit the MakeHuman fedora on the MakeHuman head; outputs in outputs/demo
+	$(BIN)/python -m flows.compose example=hat_head_makehuman output_dir=outputs/demo
+
+test: $(STAMP)  ## the test suite (CPU, under 10 minutes)
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check meshon tasks flows evaluation tests benchmarks data/scripts
+
+check-examples: $(STAMP)  ## run every built-in example and check it independently (ipctk, libigl)
+	$(BIN)/python -m evaluation.check_examples
+
+bench: $(STAMP)  ## speed benchmark of initialization + Steps 1-3 (results in docs/benchmarks/)
+	$(BIN)/python benchmarks/rigid_pipeline.py
+
+clean:
+	rm -rf outputs multirun .meshon_store

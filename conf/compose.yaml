@@ -1,0 +1,26 @@
+# MeshOn composition: every hyperparameter lives in this tree (defaults = the paper's values).
+# Lengths are in region units: 1 = the diagonal of the highlighted region's bounding box.
+defaults:
+  - init: default
+  - step1: default
+  - step2: default
+  - step3: default
+  - _self_
+
+example: null            # name of a built-in example in data/examples/
+example_dir: null        # ... or any folder in the example format (example.yaml)
+output_dir: null         # null: Hydra's run dir (outputs/<date>/<time>, or the sweep job dir)
+store_dir: ${oc.env:MESHON_STORE,.meshon_store}   # stage artifacts and Prefect cache records
+progress: true           # progress bars
+normal_tolerance: 0.2    # |mean region normal| below this => the region wraps a limb (see meshon/problem.py)
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
+    subdir: ${hydra.job.num}
+  job_logging:
+    loggers:
+      httpx: {level: WARNING}
+      httpcore: {level: WARNING}

@@ -1,0 +1,17 @@
+# Step 2: trajectory-based intersection solve (paper Sec. 3.2).
+n_candidates: 100          # n intersection-free start poses (paper: 100)
+timesteps: 25              # m SLERP timesteps per trajectory (paper: 25)
+sigma_rotation: 0.1        # initial sigma_rot, radians
+sigma_perpendicular: 0.1   # sigma_perp, region units
+mu_parallel: 0.5           # mu_par along the mean region normal, region units
+sigma_parallel: 0.25       # initial sigma_par, region units
+scale_min: 1.0             # s ~ U(s_min, s_max) x Step-1 scale
+scale_max: 1.5
+widen_factor: 1.5          # sigma_rot, sigma_par *= widen_factor after each round
+samples_per_round: 100
+max_rounds: 30
+proximity_threshold: 0.5   # l of L_p ranking the timesteps, region units
+loss_points: 2048          # vertices per side when ranking 2500 timesteps; null = all
+criterion: exact           # exact (edge crossings + winding numbers) | barrier (the paper's L_IPC > 0)
+barrier_h: 0.01            # h of the barrier criterion, region units
+seed: 0

@@ -1,0 +1,18 @@
+# Step 3: rigid finetuning with the IPC barrier (paper Sec. 3.3).
+iterations: 300
+lr_rotation: 0.005
+lr_translation: 0.002        # region units
+lr_scale: 0.002              # on log(scale)
+proximity_threshold: 0.5     # l (paper: 0.5), region units
+barrier_h: 0.01              # h (paper: 0.01), region units
+proximity_weight: 1.0        # paper: L = L_p + L_IPC
+barrier_weight: 1.0          # initial barrier stiffness kappa
+barrier_sides: both          # accessory (paper: accessory vertices vs base) | both (+ base vertices vs accessory)
+barrier_edge_spacing: 0.005  # extra barrier points along accessory edges, region units; 0 = vertices only (paper)
+barrier_max_edge_points: 50000
+stiffness_growth: 2.0        # IPC adaptive stiffness: kappa *= 2 after a blocked step; 1 = fixed
+max_stiffness: 1.0e+6        # cap of kappa
+min_separation: 1.0e-4       # accepted poses keep every accessory vertex this far from the base, region units
+max_backtracks: 8            # step halvings before a step is skipped
+max_points: null             # vertices per side in L_p; null = all
+seed: 0

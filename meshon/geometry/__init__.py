@@ -1,0 +1,1 @@
+"""Geometric queries: BVH closest points, segment tests, winding numbers, exact intersection."""

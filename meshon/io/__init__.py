@@ -1,0 +1,1 @@
+"""Reading and writing meshes, examples and artifacts."""

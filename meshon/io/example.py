@@ -1,0 +1,138 @@
+"""The example folder format: ``example.yaml`` naming a base mesh, an accessory and a region.
+
+.. code-block:: yaml
+
+    base:      {mesh: base.obj, text: "a bust of a man"}                        # text optional
+    accessory: {mesh: hat.obj, text: "a fedora hat", material: "stiff felt"}  # text, material optional
+    region: region.txt   # face indices of the base mesh, whitespace separated
+"""
+
+import hashlib
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from meshon.errors import InputError
+from meshon.io.mesh import TriangleMesh, load_mesh
+
+log = logging.getLogger(__name__)
+
+EXAMPLE_FILE = "example.yaml"
+
+
+@dataclass(frozen=True)
+class ExampleSpec:
+    """The parsed ``example.yaml``: absolute paths and optional texts, no meshes loaded yet."""
+
+    root: Path
+    base_mesh: Path
+    accessory_mesh: Path
+    region: Path
+    base_text: str | None
+    accessory_text: str | None
+    material: str | dict[str, float] | None
+
+    def files(self) -> list[Path]:
+        return [self.root / EXAMPLE_FILE, self.base_mesh, self.accessory_mesh, self.region]
+
+    def fingerprint(self) -> str:
+        """Content hash of every input file (not of their paths): moving the folder keeps the cache."""
+        digest = hashlib.sha256()
+        for path in self.files():
+            digest.update(path.read_bytes())
+        return digest.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Example:
+    """A loaded example: both meshes and the highlighted base faces."""
+
+    spec: ExampleSpec
+    base: TriangleMesh
+    accessory: TriangleMesh
+    region_faces: np.ndarray  # (R,) int64, sorted unique indices into base.faces
+
+
+def _mesh_entry(data: dict[str, Any], key: str, yaml_path: Path) -> dict[str, Any]:
+    entry = data.get(key)
+    if isinstance(entry, str):
+        entry = {"mesh": entry}
+    if not isinstance(entry, dict) or "mesh" not in entry:
+        raise InputError(f"{yaml_path}: '{key}' must be a mapping with a 'mesh' file, e.g. {key}: {{mesh: {key}.obj}}")
+    return entry
+
+
+def read_example_spec(root: str | Path) -> ExampleSpec:
+    """Parse and check ``<root>/example.yaml`` (files must exist; meshes are not read)."""
+    root = Path(root).resolve()
+    yaml_path = root / EXAMPLE_FILE
+    if not root.is_dir():
+        raise InputError(f"{root}: example folder not found")
+    if not yaml_path.is_file():
+        raise InputError(f"{yaml_path}: missing; an example folder needs an {EXAMPLE_FILE}")
+    try:
+        data = yaml.safe_load(yaml_path.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError(f"{yaml_path}: not valid YAML ({exc})") from exc
+    if not isinstance(data, dict):
+        raise InputError(f"{yaml_path}: must be a mapping with keys base, accessory, region")
+    base = _mesh_entry(data, "base", yaml_path)
+    accessory = _mesh_entry(data, "accessory", yaml_path)
+    if "region" not in data:
+        raise InputError(f"{yaml_path}: missing 'region' (a file of base face indices)")
+    paths = {"base mesh": root / str(base["mesh"]), "accessory mesh": root / str(accessory["mesh"])}
+    paths["region"] = root / str(data["region"])
+    for what, path in paths.items():
+        if not path.is_file():
+            raise InputError(f"{yaml_path}: {what} file {path} not found")
+    material = accessory.get("material")
+    if material is not None and not isinstance(material, str | dict):
+        raise InputError(f"{yaml_path}: accessory.material must be text or {{E: ..., nu: ...}}")
+    return ExampleSpec(
+        root=root,
+        base_mesh=paths["base mesh"],
+        accessory_mesh=paths["accessory mesh"],
+        region=paths["region"],
+        base_text=base.get("text"),
+        accessory_text=accessory.get("text"),
+        material=material,
+    )
+
+
+def read_region(path: Path, n_faces: int) -> np.ndarray:
+    """Whitespace-separated face indices (``#`` starts a comment); sorted and deduplicated."""
+    tokens = []
+    for line in path.read_text().splitlines():
+        tokens.extend(line.split("#", 1)[0].split())
+    try:
+        ids = np.array([int(t) for t in tokens], dtype=np.int64)
+    except ValueError as exc:
+        raise InputError(f"{path}: region must contain integer face indices ({exc})") from exc
+    if ids.size == 0:
+        raise InputError(f"{path}: region is empty; highlight at least one face of the base mesh")
+    bad = ids[(ids < 0) | (ids >= n_faces)]
+    if bad.size:
+        raise InputError(f"{path}: {bad.size} region indices out of range [0, {n_faces}) (e.g. {bad[0]})")
+    unique = np.unique(ids)
+    if unique.size != ids.size:
+        log.warning("%s: %d duplicate region indices ignored", path, ids.size - unique.size)
+    return unique
+
+
+def load_example(root: str | Path) -> Example:
+    """Load and validate an example folder."""
+    spec = read_example_spec(root)
+    base = load_mesh(spec.base_mesh)
+    accessory = load_mesh(spec.accessory_mesh)
+    region = read_region(spec.region, len(base.faces))
+    ratio = accessory.bbox_diagonal / base.bbox_diagonal
+    if not 1e-2 < ratio < 1e2:
+        log.info(
+            "%s: accessory and base differ in scale by %.3g (diagonals %.4g vs %.4g); the initialization rescales it",
+            spec.root, ratio, accessory.bbox_diagonal, base.bbox_diagonal,
+        )
+    return Example(spec, base, accessory, region)

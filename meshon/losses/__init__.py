@@ -1,0 +1,1 @@
+"""Objective terms of the paper: proximity loss and IPC barrier."""

@@ -1,0 +1,28 @@
+"""Metrics of a fitted pose, relative to the base bounding-box diagonal."""
+
+import numpy as np
+
+from meshon.geometry.intersection import IntersectionTest
+from meshon.problem import CompositionProblem
+from meshon.rigid.pose import Pose
+
+
+def region_gaps(problem: CompositionProblem, pose: Pose) -> np.ndarray:
+    """Distance (Vr,) of every highlighted-region vertex to the posed accessory, / base diagonal."""
+    local = pose.inverse_apply(problem.region_vertices)
+    return problem.accessory_bvh.distance(local) * pose.scale / problem.base_diagonal
+
+
+def pose_metrics(problem: CompositionProblem, pose: Pose, test: IntersectionTest | None = None) -> dict:
+    """Certificate (intersection_free, intersecting_faces, max_penetration, ...) and tightness figures."""
+    certificate = (test or IntersectionTest(problem)).certify(pose)
+    gaps = region_gaps(problem, pose)
+    world = pose.apply(problem.accessory_vertices)
+    acc_gaps = problem.base_bvh.distance(world) / problem.base_diagonal
+    return {
+        **certificate.to_dict(),
+        "region_gap_median": float(np.median(gaps)),
+        "region_gap_p90": float(np.percentile(gaps, 90)),
+        "accessory_gap_p10": float(np.percentile(acc_gaps, 10)),
+        "scale_unit": "base bounding-box diagonal",
+    }

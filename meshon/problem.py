@@ -1,0 +1,125 @@
+"""The composition problem in normalized coordinates, with its search structures built once.
+
+Length unit (used by every length in ``conf/``): the **diagonal of the highlighted region's
+bounding box** ("region units"). The base frame is centred on the region's vertex centroid; the
+accessory's local frame is centred on its vertex centroid and divided by its own bounding-box
+diagonal, so that the paper's initial scale s* = 2 diag(region) / diag(accessory) is exactly 2.
+Reported metrics are instead relative to the base's bounding-box diagonal (see metrics.json).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from meshon.geometry.bvh import TriangleBVH
+from meshon.geometry.topology import face_normals, unique_edges, vertex_components
+from meshon.io.example import Example
+from meshon.rigid.pose import Pose
+
+
+@dataclass(frozen=True)
+class Frames:
+    """Maps between file coordinates and the normalized base / local accessory frames."""
+
+    region_center: np.ndarray  # (3,) base file units
+    region_diagonal: float  # base file units per region unit
+    accessory_center: np.ndarray  # (3,) accessory file units
+    accessory_diagonal: float  # accessory file units per local unit
+
+    def pose_to_matrix(self, pose: Pose) -> np.ndarray:
+        """4x4 similarity from accessory file coordinates to base file coordinates."""
+        to_local = np.eye(4)
+        to_local[:3, :3] /= self.accessory_diagonal
+        to_local[:3, 3] = -self.accessory_center / self.accessory_diagonal
+        from_base = np.eye(4)
+        from_base[:3, :3] *= self.region_diagonal
+        from_base[:3, 3] = self.region_center
+        return from_base @ pose.matrix() @ to_local
+
+    def matrix_to_pose(self, matrix: np.ndarray) -> Pose:
+        """Inverse of :meth:`pose_to_matrix`."""
+        to_local = np.eye(4)
+        to_local[:3, :3] /= self.accessory_diagonal
+        to_local[:3, 3] = -self.accessory_center / self.accessory_diagonal
+        from_base = np.eye(4)
+        from_base[:3, :3] *= self.region_diagonal
+        from_base[:3, 3] = self.region_center
+        return Pose.from_matrix(np.linalg.inv(from_base) @ matrix @ np.linalg.inv(to_local))
+
+
+@dataclass
+class CompositionProblem:
+    """Base, region and accessory in normalized coordinates, plus BVHs and topology."""
+
+    frames: Frames
+    base_vertices: np.ndarray  # (Vb, 3) base frame
+    base_faces: np.ndarray  # (Fb, 3)
+    region_faces: np.ndarray  # (R,) indices into base_faces
+    region_vertex_ids: np.ndarray  # (Vr,) indices into base_vertices
+    accessory_vertices: np.ndarray  # (Va, 3) local frame
+    accessory_faces: np.ndarray  # (Fa, 3)
+    base_diagonal: float  # base bounding-box diagonal in region units
+    region_normal: np.ndarray  # (3,) area-weighted mean outward normal of the region (not normalized)
+    approach_axis: np.ndarray  # (3,) unit direction along which Step 2 offsets start poses
+    approach_two_sided: bool  # True when the mean normal vanishes (e.g. around a finger)
+    base_bvh: TriangleBVH = field(repr=False)
+    region_bvh: TriangleBVH = field(repr=False)
+    accessory_bvh: TriangleBVH = field(repr=False)
+    base_edges: np.ndarray = field(repr=False)  # (Eb, 2)
+    accessory_edges: np.ndarray = field(repr=False)  # (Ea, 2)
+    accessory_components: np.ndarray = field(repr=False)  # (Va,) component label per vertex
+
+    @property
+    def region_vertices(self) -> np.ndarray:
+        return self.base_vertices[self.region_vertex_ids]
+
+
+def build_problem(example: Example, normal_tolerance: float = 0.2, threads: int = 0) -> CompositionProblem:
+    """Normalize an example and build its BVHs.
+
+    ``normal_tolerance``: when |mean region normal| / mean |face normal| is below it, the region
+    wraps around a limb and Step 2 approaches along the least-variance axis of the normals, both ways.
+    """
+    base, acc = example.base, example.accessory
+    region_tris = base.faces[example.region_faces]
+    region_vertex_ids = np.unique(region_tris)
+    region_points = base.vertices[region_vertex_ids]
+    lo, hi = region_points.min(axis=0), region_points.max(axis=0)
+    region_diag = float(np.linalg.norm(hi - lo))
+    if region_diag <= 0:
+        region_diag = base.bbox_diagonal * 1e-3  # a single degenerate face: fall back to a small scale
+    acc_center = acc.vertices.mean(axis=0)
+    frames = Frames(region_points.mean(axis=0), region_diag, acc_center, acc.bbox_diagonal)
+
+    base_vertices = (base.vertices - frames.region_center) / region_diag
+    acc_vertices = (acc.vertices - acc_center) / acc.bbox_diagonal
+
+    normals = face_normals(base_vertices, region_tris)  # (R, 3), length = 2 * area
+    mean_normal = normals.sum(axis=0) / max(np.linalg.norm(normals, axis=1).sum(), 1e-30)
+    if np.linalg.norm(mean_normal) >= normal_tolerance:
+        axis, two_sided = mean_normal / np.linalg.norm(mean_normal), False
+    else:
+        unit = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
+        weights = np.linalg.norm(normals, axis=1)
+        cov = (unit * weights[:, None]).T @ unit
+        axis, two_sided = np.linalg.eigh(cov)[1][:, 0], True
+
+    return CompositionProblem(
+        frames=frames,
+        base_vertices=base_vertices,
+        base_faces=base.faces,
+        region_faces=example.region_faces,
+        region_vertex_ids=region_vertex_ids,
+        accessory_vertices=acc_vertices,
+        accessory_faces=acc.faces,
+        base_diagonal=base.bbox_diagonal / region_diag,
+        region_normal=mean_normal,
+        approach_axis=axis,
+        approach_two_sided=two_sided,
+        base_bvh=TriangleBVH(base_vertices, base.faces, threads),
+        region_bvh=TriangleBVH(base_vertices, region_tris, threads),
+        accessory_bvh=TriangleBVH(acc_vertices, acc.faces, threads),
+        base_edges=unique_edges(base.faces),
+        accessory_edges=unique_edges(acc.faces),
+        accessory_components=vertex_components(len(acc_vertices), acc.faces),
+    )

@@ -1,0 +1,1 @@
+"""Scaled rigid transforms and the rigid stages: initialization, Steps 1-3."""

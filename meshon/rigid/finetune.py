@@ -1,0 +1,136 @@
+"""Step 3: rigid finetuning with the IPC barrier (paper Sec. 3.3).
+
+Minimizes L = w_p L_p + w_b L_IPC from the intersection-free Step-2 pose, with
+L_IPC = sum_i b_h(d(R v_i, M_b)) over the accessory vertices and the whole base. With
+``barrier_sides: both`` the symmetric term over base vertices near the accessory is added, which
+a coarse base needs: its vertices can pierce a thin accessory whose own vertices stay far from
+every base face. The barrier cannot see a vertex that has already crossed, nor an edge-edge
+crossing, so accessory edges carry extra barrier points (``barrier_edge_spacing``), the
+barrier stiffness grows after a blocked step as in IPC's adaptive stiffness, and every Adam
+step is accepted only if the new pose is intersection-free by the exact test and keeps every
+accessory vertex at least ``min_separation`` from the base; otherwise the step is halved
+(backtracking) up to ``max_backtracks`` times, and skipped if none passes.
+"""
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from meshon.geometry.intersection import IntersectionTest
+from meshon.losses.barrier import barrier
+from meshon.losses.proximity import proximity_loss
+from meshon.problem import CompositionProblem
+from meshon.rigid.objective import RigidDistances, edge_samples
+from meshon.rigid.pose import Pose, PoseParameters
+from meshon.rigid.result import StageResult
+from meshon.rigid.tight_fit import make_optimizer
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Step3Config:
+    iterations: int
+    lr_rotation: float
+    lr_translation: float  # region units
+    lr_scale: float  # on log(scale)
+    proximity_threshold: float  # l, region units (paper: 0.5)
+    barrier_h: float  # h, region units (paper: 0.01)
+    proximity_weight: float  # w_p (paper: 1)
+    barrier_weight: float  # w_b (paper: 1)
+    barrier_sides: str  # "accessory" (paper: accessory vertices vs base faces) or "both" (+ base vertices vs accessory faces)
+    barrier_edge_spacing: float  # accessory edges also carry barrier points this far apart, region units (0: vertices only)
+    barrier_max_edge_points: int
+    stiffness_growth: float  # IPC's adaptive stiffness: kappa *= growth after a fully rejected step (1: fixed)
+    max_stiffness: float  # cap of kappa
+    min_separation: float  # smallest accepted accessory-vertex-to-base distance, region units
+    max_backtracks: int
+    max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
+    seed: int
+
+
+def _state(params: PoseParameters) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in params.parameters()]
+
+
+def _blend(params: PoseParameters, old: list[torch.Tensor], new: list[torch.Tensor], alpha: float) -> None:
+    with torch.no_grad():
+        for p, a, b in zip(params.parameters(), old, new, strict=True):
+            p.copy_(a + alpha * (b - a))
+
+
+def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, progress: bool = True) -> StageResult:
+    """Run Step 3 from the intersection-free ``pose``; returns the lowest-loss accepted pose."""
+    distances = RigidDistances.build(problem, cfg.max_points, cfg.seed)
+    barrier_distances = RigidDistances.build(problem, None, cfg.seed)
+    test = IntersectionTest(problem)
+    if test.intersects(pose):
+        raise ValueError("step3 needs an intersection-free start pose (Step 2 output)")
+    if cfg.barrier_sides not in ("accessory", "both"):
+        raise ValueError(f"step3.barrier_sides must be 'accessory' or 'both', got {cfg.barrier_sides!r}")
+    params = PoseParameters(pose)
+    spacing = cfg.barrier_edge_spacing / pose.scale  # region units -> local units
+    edge_points = torch.as_tensor(
+        edge_samples(problem.accessory_vertices, problem.accessory_edges, spacing, cfg.barrier_max_edge_points)
+        if cfg.barrier_edge_spacing > 0
+        else np.zeros((0, 3))
+    )
+    kappa = cfg.barrier_weight
+
+    def objective() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        l_p = proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)
+        l_ipc = barrier(barrier_distances.base_distances(params), cfg.barrier_h).sum()
+        if len(edge_points):
+            l_ipc = l_ipc + barrier(barrier_distances.base_distances(params, edge_points), cfg.barrier_h).sum()
+        if cfg.barrier_sides == "both":
+            l_ipc = l_ipc + barrier(barrier_distances.base_vertex_distances(params, cfg.barrier_h), cfg.barrier_h).sum()
+        return cfg.proximity_weight * l_p + kappa * l_ipc, l_p, l_ipc
+
+    optimizer = make_optimizer(params, cfg.lr_rotation, cfg.lr_translation, cfg.lr_scale)
+
+    def accept(candidate: Pose) -> bool:
+        world = candidate.apply(problem.accessory_vertices)
+        if problem.base_bvh.distance(world).min() < cfg.min_separation:
+            return False
+        return not test.intersects(candidate)
+
+    history: dict[str, list[float]] = {"loss": [], "proximity": [], "barrier": [], "step": []}
+    best = (float("inf"), pose)
+    rejected = 0
+    for _ in tqdm(range(cfg.iterations), desc="step3 rigid finetune", disable=not progress, leave=False):
+        optimizer.zero_grad()
+        loss, l_p, l_ipc = objective()
+        loss.backward()
+        value = float(loss.detach())
+        if value < best[0]:
+            best = (value, params.pose())
+        history["loss"].append(value)
+        history["proximity"].append(float(l_p.detach()))
+        history["barrier"].append(float(l_ipc.detach()))
+        old = _state(params)
+        optimizer.step()
+        new = _state(params)
+        alpha = 1.0
+        for _ in range(cfg.max_backtracks + 1):
+            _blend(params, old, new, alpha)
+            if accept(params.pose()):
+                break
+            alpha *= 0.5
+        else:
+            _blend(params, old, new, 0.0)
+            alpha = 0.0
+            rejected += 1
+            optimizer.state.clear()  # drop the momentum that pushed into the base
+            kappa = min(kappa * cfg.stiffness_growth, cfg.max_stiffness)
+        history["step"].append(alpha)
+    # score the last iterate too
+    with torch.no_grad():
+        final = float(objective()[0])
+    if final < best[0]:
+        best = (final, params.pose())
+    info = {"final_loss": best[0], "rejected_steps": rejected, "final_barrier_stiffness": kappa}
+    log.info("step3: loss %.4g, %d of %d steps rejected", best[0], rejected, cfg.iterations)
+    return StageResult(best[1], history, info)

@@ -1,0 +1,108 @@
+"""Initialization (paper Sec. 3.5 and supplementary): the similarity transform R0.
+
+Scale s* = f * diag(region bbox) / diag(accessory bbox) (f = 2 in the paper) and translation =
+region centroid + optional Gaussian jitter, exactly as the paper. The orientation comes from an
+offline geometric search until the VLM agents land: each candidate rotation gets a short Step-1
+fit on a vertex subsample and is scored by tightness (mean clamped squared distance, both
+sides). The accessory's input orientation, and its input placement when it already sits near
+the region, are *preferred*: another candidate wins only when its score is lower by more than
+``keep_input_margin`` (relative), since assets usually arrive upright in their file.
+"""
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from tqdm import tqdm
+
+from meshon.problem import CompositionProblem
+from meshon.rigid.objective import RigidDistances
+from meshon.rigid.pose import Pose
+from meshon.rigid.result import StageResult
+from meshon.rigid.rotation import cube_rotations
+from meshon.rigid.tight_fit import Step1Config, tight_fit
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    scale_factor: float  # f in s* = f * diag(region) / diag(accessory); paper: 2.0
+    translation_jitter: float  # std of the Gaussian jitter eta, region units (paper: optional)
+    orientation: str  # "input": keep the file's orientation; "search": geometric search
+    random_candidates: int  # random rotations tried besides the 24 axis-aligned ones
+    include_input_placement: bool  # also try the pose the accessory has in its file, when near the region
+    search_iterations: int  # Step-1 iterations per candidate
+    search_points: int  # vertices per side in the search fits
+    search_lr_rotation: float
+    search_lr_translation: float
+    search_lr_scale: float
+    proximity_threshold: float  # l of the search fits and of the tightness score, region units
+    keep_input_margin: float  # relative score improvement needed to leave the preferred candidates
+    seed: int
+
+
+def heuristic_pose(rotation: np.ndarray, cfg: InitConfig, rng: np.random.Generator) -> Pose:
+    """The paper's s* and t* in normalized frames (region and accessory diagonals are 1)."""
+    eta = rng.normal(0.0, cfg.translation_jitter, 3) if cfg.translation_jitter > 0 else np.zeros(3)
+    return Pose(rotation, eta, cfg.scale_factor)  # diag(region) = diag(accessory) = 1 here
+
+
+def _input_placement(problem: CompositionProblem) -> Pose | None:
+    """The accessory's own pose in the base file's frame, when it already overlaps the region's surroundings."""
+    pose = problem.frames.matrix_to_pose(np.eye(4))
+    world = pose.apply(problem.accessory_vertices)
+    region = problem.region_vertices
+    lo, hi = region.min(axis=0) - 0.5, region.max(axis=0) + 0.5  # region bbox grown by half a region unit
+    overlaps = bool(np.all(world.max(axis=0) >= lo) and np.all(world.min(axis=0) <= hi))
+    return pose if overlaps else None
+
+
+def initialize(problem: CompositionProblem, cfg: InitConfig, progress: bool = True) -> StageResult:
+    """Choose R0 = (s*, R*, t*) for Step 1."""
+    rng = np.random.default_rng(cfg.seed)
+    candidates: list[tuple[str, Pose, bool]] = []  # (name, pose, preferred)
+    placed = _input_placement(problem) if cfg.include_input_placement else None
+    if placed is not None:
+        candidates.append(("input placement", placed, True))
+    rotations = cube_rotations()
+    candidates.append(("input orientation", heuristic_pose(rotations[0], cfg, rng), True))
+    if cfg.orientation == "search":
+        for k, rot in enumerate(rotations[1:], start=1):
+            candidates.append((f"axis-aligned #{k}", heuristic_pose(rot, cfg, rng), False))
+        for k in range(cfg.random_candidates):
+            rot = Rotation.random(random_state=rng).as_matrix()
+            candidates.append((f"random #{k}", heuristic_pose(rot, cfg, rng), False))
+    elif cfg.orientation != "input":
+        raise ValueError(f"init.orientation must be 'input' or 'search', got {cfg.orientation!r}")
+
+    if len(candidates) == 1:
+        return StageResult(candidates[0][1], {}, {"chosen": candidates[0][0], "candidates": []})
+
+    fit_cfg = Step1Config(
+        iterations=cfg.search_iterations,
+        lr_rotation=cfg.search_lr_rotation,
+        lr_translation=cfg.search_lr_translation,
+        lr_scale=cfg.search_lr_scale,
+        proximity_threshold=cfg.proximity_threshold,
+        max_points=cfg.search_points,
+        seed=cfg.seed,
+    )
+    distances = RigidDistances.build(problem, cfg.search_points, cfg.seed)
+    scores = []
+    for _, pose, _ in tqdm(candidates, desc="init orientation search", disable=not progress, leave=False):
+        fitted = tight_fit(problem, pose, fit_cfg, distances, progress=False).pose
+        scores.append(distances.tightness(fitted, cfg.proximity_threshold))
+    scores_arr = np.asarray(scores)
+    preferred = np.array([p for _, _, p in candidates])
+    best_preferred = int(np.flatnonzero(preferred)[np.argmin(scores_arr[preferred])])
+    best_any = int(np.argmin(scores_arr))
+    chosen = best_preferred
+    if scores_arr[best_any] < (1.0 - cfg.keep_input_margin) * scores_arr[best_preferred]:
+        chosen = best_any
+    name = candidates[chosen][0]
+    log.info("init: chose %s (score %.4g; best preferred %.4g)", name, scores_arr[chosen], scores_arr[best_preferred])
+    table = [{"name": n, "score": float(s)} for (n, _, _), s in zip(candidates, scores_arr, strict=True)]
+    return StageResult(candidates[chosen][1], {"search_score": scores}, {"chosen": name, "candidates": table})
+

@@ -1,0 +1,115 @@
+"""Point-to-mesh distances of a posed accessory, differentiable in the pose parameters.
+
+Nearest triangles come from a BVH (no gradient); the distance to the fixed nearest point is then
+formed in torch, which is the exact gradient of the point-to-mesh distance (Danskin). For a
+rigid pose the accessory BVH stays in the local frame and the *queries* move (inverse pose).
+"""
+
+import numpy as np
+import torch
+
+from meshon.problem import CompositionProblem
+from meshon.rigid.pose import Pose, PoseParameters
+
+
+def subsample(n: int, max_points: int | None, rng: np.random.Generator) -> np.ndarray:
+    """All indices when n <= max_points (or max_points is None), else a fixed random subset."""
+    if max_points is None or n <= max_points:
+        return np.arange(n)
+    return np.sort(rng.choice(n, size=max_points, replace=False))
+
+
+class RigidDistances:
+    """Squared distances accessory -> region, region -> accessory and accessory -> base."""
+
+    def __init__(self, problem: CompositionProblem, acc_ids: np.ndarray, region_ids: np.ndarray) -> None:
+        self.problem = problem
+        self.acc_local = problem.accessory_vertices[acc_ids]  # (Na, 3)
+        self.acc_local_t = torch.as_tensor(self.acc_local)
+        self.region_points = problem.region_vertices[region_ids]  # (Nr, 3)
+        self.region_points_t = torch.as_tensor(self.region_points)
+        self.region_tris = problem.base_vertices[problem.base_faces[problem.region_faces]]  # (R, 3, 3)
+        self.acc_tris = problem.accessory_vertices[problem.accessory_faces]  # (Fa, 3, 3)
+
+    @staticmethod
+    def build(problem: CompositionProblem, max_points: int | None, seed: int) -> "RigidDistances":
+        rng = np.random.default_rng(seed)
+        acc_ids = subsample(len(problem.accessory_vertices), max_points, rng)
+        region_ids = subsample(len(problem.region_vertex_ids), max_points, rng)
+        return RigidDistances(problem, acc_ids, region_ids)
+
+    def _nearest_on_region(self, points: np.ndarray) -> np.ndarray:
+        face, bary = self.problem.region_bvh.closest(points)
+        return np.einsum("nk,nkd->nd", bary, self.region_tris[face])
+
+    def _nearest_on_accessory_local(self, local_points: np.ndarray) -> np.ndarray:
+        face, bary = self.problem.accessory_bvh.closest(local_points)
+        return np.einsum("nk,nkd->nd", bary, self.acc_tris[face])
+
+    def proximity_terms(self, params: PoseParameters) -> tuple[torch.Tensor, torch.Tensor]:
+        """(Na,) squared distances of posed accessory vertices to the region and (Nr,) of region vertices to it."""
+        x = params.apply(self.acc_local_t)  # (Na, 3) base frame
+        nearest_region = torch.as_tensor(self._nearest_on_region(x.detach().numpy()))
+        acc_sq = ((x - nearest_region) ** 2).sum(-1)
+        pose = params.pose()
+        nearest_local = torch.as_tensor(self._nearest_on_accessory_local(pose.inverse_apply(self.region_points)))
+        region_sq = ((self.region_points_t - params.apply(nearest_local)) ** 2).sum(-1)
+        return acc_sq, region_sq
+
+    def base_distances(self, params: PoseParameters, local_points: torch.Tensor | None = None) -> torch.Tensor:
+        """(N,) unsigned distances to the whole base of posed accessory vertices (or of ``local_points``)."""
+        x = params.apply(self.acc_local_t if local_points is None else local_points)
+        nearest = torch.as_tensor(self.problem.base_bvh.closest_points(x.detach().numpy()))
+        return torch.sqrt(((x - nearest) ** 2).sum(-1) + 1e-30)
+
+    def base_vertex_distances(self, params: PoseParameters, reach: float) -> torch.Tensor:
+        """(M,) distances to the posed accessory of the base vertices within ``reach`` of its bounding box."""
+        pose = params.pose()
+        world = pose.apply(self.problem.accessory_vertices)
+        lo, hi = world.min(axis=0) - reach, world.max(axis=0) + reach
+        base = self.problem.base_vertices
+        near = base[np.all((base >= lo) & (base <= hi), axis=1)]
+        if len(near) == 0:
+            return torch.zeros(0, dtype=torch.float64)
+        nearest_local = torch.as_tensor(self._nearest_on_accessory_local(pose.inverse_apply(near)))
+        diff = torch.as_tensor(near) - params.apply(nearest_local)
+        return torch.sqrt((diff**2).sum(-1) + 1e-30)
+
+    def squared_terms(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """Numpy version of :meth:`proximity_terms` at a fixed pose (no gradient)."""
+        x = pose.apply(self.acc_local)
+        acc_sq = ((x - self._nearest_on_region(x)) ** 2).sum(-1)
+        nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(self.region_points)))
+        region_sq = ((self.region_points - nearest) ** 2).sum(-1)
+        return acc_sq, region_sq
+
+    def tightness(self, pose: Pose, threshold: float) -> float:
+        """Mean clamped squared distance of each side, summed: lower is tighter (size-independent)."""
+        acc_sq, region_sq = self.squared_terms(pose)
+        return float(np.minimum(acc_sq, threshold**2).mean() + np.minimum(region_sq, threshold**2).mean())
+
+    def proximity_value(self, pose: Pose, threshold: float) -> float:
+        """L_p (clamped sums) at a fixed pose."""
+        acc_sq, region_sq = self.squared_terms(pose)
+        return float(np.minimum(acc_sq, threshold**2).sum() + np.minimum(region_sq, threshold**2).sum())
+
+
+def edge_samples(vertices: np.ndarray, edges: np.ndarray, spacing: float, max_samples: int) -> np.ndarray:
+    """Points (S, 3) strictly inside the edges, about ``spacing`` apart (at most ``max_samples``).
+
+    Barrier terms on these points see an edge approaching the other surface, which vertex-only
+    distances miss on coarse meshes.
+    """
+    lengths = np.linalg.norm(vertices[edges[:, 1]] - vertices[edges[:, 0]], axis=1)
+    counts = np.floor(lengths / max(spacing, 1e-12)).astype(np.int64)  # interior samples per edge
+    total = int(counts.sum())
+    if total > max_samples:
+        counts = np.floor(counts * (max_samples / total)).astype(np.int64)
+    edge_ids = np.repeat(np.arange(len(edges)), counts)
+    if len(edge_ids) == 0:
+        return np.zeros((0, 3))
+    starts = np.cumsum(counts) - counts
+    k = np.arange(len(edge_ids)) - np.repeat(starts, counts) + 1
+    t = (k / (np.repeat(counts, counts) + 1))[:, None]
+    e = edges[edge_ids]
+    return (1 - t) * vertices[e[:, 0]] + t * vertices[e[:, 1]]

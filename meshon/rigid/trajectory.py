@@ -1,0 +1,146 @@
+"""Step 2: trajectory-based intersection solve (paper Sec. 3.2).
+
+Start poses are drawn around the Step-1 pose R1: a rotation perturbation e ~ N(0, sigma_rot),
+a scale multiplier s ~ U(s_min, s_max), and a translation split across (t_perp ~ N(0, sigma_perp))
+and along (t_par ~ N(mu_par, sigma_par)) the region's mean normal. sigma_rot and sigma_par widen
+after each round until n start poses are intersection-free. Each start pose is SLERPed to R1 in
+m timesteps (rotation by SLERP, translation and log-scale linearly); among all intersection-free
+timesteps the tightest one (lowest L_p) is R2. Timesteps are checked in order of increasing L_p
+and the first intersection-free one is taken, which gives the same argmin with fewer checks.
+"""
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from meshon.geometry.intersection import IntersectionTest
+from meshon.problem import CompositionProblem
+from meshon.rigid.objective import RigidDistances
+from meshon.rigid.pose import Pose
+from meshon.rigid.result import StageResult
+from meshon.rigid.rotation import axis_angle_to_matrix, slerp
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Step2Config:
+    n_candidates: int  # n intersection-free start poses (paper: 100)
+    timesteps: int  # m SLERP timesteps per trajectory, both ends included (paper: 25)
+    sigma_rotation: float  # initial sigma_rot, radians
+    sigma_perpendicular: float  # sigma_perp, region units
+    mu_parallel: float  # mu_par, region units along the mean region normal
+    sigma_parallel: float  # initial sigma_par, region units
+    scale_min: float  # s_min, multiplier of the Step-1 scale
+    scale_max: float  # s_max
+    widen_factor: float  # sigma_rot and sigma_par grow by this factor after each round
+    samples_per_round: int
+    max_rounds: int
+    proximity_threshold: float  # l of L_p used to rank timesteps, region units
+    loss_points: int | None  # vertices per side used to rank timesteps (None: all)
+    criterion: str  # "exact" (edge crossings + winding numbers) or "barrier" (paper: L_IPC > 0)
+    barrier_h: float  # h of the "barrier" criterion, region units
+    seed: int
+
+
+class IntersectionCriterion:
+    """Classifies poses as intersecting, by the exact test or by the paper's barrier criterion."""
+
+    def __init__(self, problem: CompositionProblem, cfg: Step2Config) -> None:
+        if cfg.criterion not in ("exact", "barrier"):
+            raise ValueError(f"step2.criterion must be 'exact' or 'barrier', got {cfg.criterion!r}")
+        self.problem, self.cfg = problem, cfg
+        self.exact = IntersectionTest(problem)
+        self.checks = 0
+
+    def __call__(self, pose: Pose) -> bool:
+        self.checks += 1
+        if self.cfg.criterion == "exact":
+            return self.exact.intersects(pose)
+        world = pose.apply(self.problem.accessory_vertices)
+        return bool(self.problem.base_bvh.distance(world).min() < self.cfg.barrier_h)
+
+
+def sample_start_poses(
+    problem: CompositionProblem, pose1: Pose, cfg: Step2Config, sigma_rot: float, sigma_par: float,
+    rng: np.random.Generator, count: int,
+) -> list[Pose]:
+    """Draw ``count`` start poses around ``pose1`` (see module docstring)."""
+    axis = problem.approach_axis
+    basis = np.linalg.svd(axis[None])[2][1:]  # (2, 3) orthonormal basis of the plane across the axis
+    poses = []
+    for _ in range(count):
+        rotation = axis_angle_to_matrix(rng.normal(0.0, sigma_rot, 3)) @ pose1.rotation
+        t_par = rng.normal(cfg.mu_parallel, sigma_par)
+        if problem.approach_two_sided and rng.random() < 0.5:
+            t_par = -t_par
+        t_perp = rng.normal(0.0, cfg.sigma_perpendicular, 2) @ basis
+        scale = pose1.scale * rng.uniform(cfg.scale_min, cfg.scale_max)
+        poses.append(Pose(rotation, pose1.translation + t_par * axis + t_perp, scale))
+    return poses
+
+
+def trajectory(start: Pose, end: Pose, timesteps: int) -> list[Pose]:
+    """SLERP from ``start`` to ``end`` (both included): rotation on SO(3), translation and log-scale linear."""
+    taus = np.linspace(0.0, 1.0, timesteps)
+    rotations = slerp(start.rotation, end.rotation, taus)
+    log_s = (1 - taus) * np.log(start.scale) + taus * np.log(end.scale)
+    return [
+        Pose(rotations[k], (1 - tau) * start.translation + tau * end.translation, float(np.exp(log_s[k])))
+        for k, tau in enumerate(taus)
+    ]
+
+
+def trajectory_solve(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool = True) -> StageResult:
+    """Run Step 2 from the Step-1 pose; returns the tightest intersection-free timestep."""
+    rng = np.random.default_rng(cfg.seed)
+    intersects = IntersectionCriterion(problem, cfg)
+    sigma_rot, sigma_par = cfg.sigma_rotation, cfg.sigma_parallel
+    starts: list[Pose] = []
+    sampled = rounds = 0
+    with tqdm(total=cfg.n_candidates, desc="step2 start poses", disable=not progress, leave=False) as bar:
+        while len(starts) < cfg.n_candidates:
+            if rounds >= cfg.max_rounds:
+                raise RuntimeError(
+                    f"step2: found only {len(starts)} of {cfg.n_candidates} intersection-free start poses in "
+                    f"{rounds} rounds (sigma_rot={sigma_rot:.3g}, sigma_par={sigma_par:.3g}); raise step2.max_rounds"
+                )
+            for pose in sample_start_poses(problem, pose1, cfg, sigma_rot, sigma_par, rng, cfg.samples_per_round):
+                sampled += 1
+                if not intersects(pose):
+                    starts.append(pose)
+                    bar.update(1)
+                    if len(starts) == cfg.n_candidates:
+                        break
+            rounds += 1
+            sigma_rot *= cfg.widen_factor
+            sigma_par *= cfg.widen_factor
+
+    distances = RigidDistances.build(problem, cfg.loss_points, cfg.seed)
+    timesteps = [(i, k, p) for i, s in enumerate(starts) for k, p in enumerate(trajectory(s, pose1, cfg.timesteps))]
+    scores = np.array(
+        [
+            distances.proximity_value(p, cfg.proximity_threshold)
+            for _, _, p in tqdm(timesteps, desc="step2 timesteps", disable=not progress, leave=False)
+        ]
+    )
+    checks_before = intersects.checks
+    for idx in np.argsort(scores, kind="stable"):
+        i, k, pose = timesteps[idx]
+        if k == 0 or not intersects(pose):  # k == 0 is a start pose, already known to be free
+            info = {
+                "start_poses_sampled": sampled,
+                "rounds": rounds,
+                "final_sigma_rotation": sigma_rot / cfg.widen_factor,
+                "final_sigma_parallel": sigma_par / cfg.widen_factor,
+                "chosen_trajectory": int(i),
+                "chosen_timestep": int(k),
+                "timestep_checks": intersects.checks - checks_before,
+                "final_proximity": float(scores[idx]),
+                "criterion": cfg.criterion,
+            }
+            log.info("step2: trajectory %d timestep %d/%d, L_p %.4g", i, k, cfg.timesteps - 1, scores[idx])
+            return StageResult(pose, {"timestep_proximity": scores.tolist()}, info)
+    raise AssertionError("unreachable: every start pose is intersection-free")

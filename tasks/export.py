@@ -1,0 +1,54 @@
+"""Writing the output folder contract from the stage records (not cached: it is only file copies)."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+from prefect import task
+
+from meshon.io.atomic import write_json
+from meshon.io.export import write_composition
+from tasks.stage import load_problem
+
+
+def _stage_summary(record: dict, cached: bool) -> dict:
+    return {**record["metrics"], "seconds": record["seconds"], "cached": cached, "key": record["key"]}
+
+
+@task(name="export_outputs")
+def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bool], output_dir: str, seconds: float) -> dict:
+    """Write fitted_accessory.*, composition.ply, transform.json, metrics.json and stages/ to output_dir."""
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    _, loaded = load_problem(example)
+    final = list(records.values())[-1]
+    suffix = loaded.accessory.path.suffix.lower()
+    for name, record in records.items():
+        shutil.copytree(record["dir"], out / "stages" / name, dirs_exist_ok=True)
+    fitted = out / f"fitted_accessory{suffix}"
+    shutil.copyfile(Path(final["dir"]) / f"fitted_accessory{suffix}", fitted)
+    matrix = np.asarray(final["matrix"])
+    acc = loaded.accessory
+    write_composition(loaded.base, acc.vertices @ matrix[:3, :3].T + matrix[:3, 3], acc.faces, out / "composition.ply")
+    write_json(
+        out / "transform.json",
+        {
+            "convention": "4x4 similarity, column vectors: x_base = M @ [x_accessory, 1] in the files' own units",
+            "matrix": final["matrix"],
+            "stages": {name: r["matrix"] for name, r in records.items()},
+        },
+    )
+    overall_keys = ("intersection_free", "intersecting_faces", "max_penetration", "region_gap_median",
+                    "region_gap_p90", "accessory_gap_p10", "min_distance", "crossing_edges", "inside_vertices")
+    metrics = {
+        "overall": {
+            **{k: final["metrics"][k] for k in overall_keys},
+            "length_unit": "base bounding-box diagonal",
+            "final_stage": final["stage"],
+            "seconds": seconds,
+            "all_cached": all(cached.values()),
+        },
+        "stages": {name: _stage_summary(r, cached[name]) for name, r in records.items()},
+    }
+    write_json(out / "metrics.json", metrics)
+    return metrics

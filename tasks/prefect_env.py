@@ -1,0 +1,15 @@
+"""Quiet, offline-friendly Prefect defaults; set before prefect is imported, never overriding the user."""
+
+import os
+
+DEFAULTS = {
+    "PREFECT_SERVER_ANALYTICS_ENABLED": "false",  # the only outbound call Prefect makes
+    "PREFECT_LOGGING_EXTRA_LOGGERS": "meshon",  # library logs reach the Prefect UI
+    "PREFECT_LOGGING_TO_API_WHEN_MISSING_FLOW": "ignore",
+    "PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS": "120",  # slow CI machines
+}
+
+
+def apply_defaults() -> None:
+    for key, value in DEFAULTS.items():
+        os.environ.setdefault(key, value)

@@ -1,0 +1,101 @@
+"""What every stage task shares: cache keys, the run store layout and the stage record.
+
+Cache key of a stage = sha256(stage name, content hash of the example's files, the upstream
+stage's key, the stage's own config section, the meshon code hash). So a re-run reuses every
+unchanged stage, and a change to ``step3.*`` re-runs Step 3 only. Artifacts live in
+``<store>/stages/<stage>/<key>/``; Prefect's cache records (small JSON) in ``<store>/prefect``.
+"""
+
+import functools
+import hashlib
+import json
+import logging
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from meshon import code_version
+from meshon.io.atomic import write_json
+from meshon.io.example import load_example
+from meshon.io.export import write_fitted_accessory
+from meshon.metrics import pose_metrics
+from meshon.problem import CompositionProblem, build_problem
+from meshon.rigid.pose import Pose
+from meshon.rigid.result import StageResult
+
+log = logging.getLogger("meshon.tasks")
+
+RECORD = "record.json"
+
+
+def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict) -> str:
+    payload = {
+        "stage": stage,
+        "example": example["fingerprint"],
+        "upstream": upstream["key"] if upstream else None,
+        "cfg": cfg,
+        "code": code_version(),
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
+    """Prefect ``cache_key_fn``: the stage key (the task name is the stage name)."""
+    return stage_key(context.task.name, parameters["example"], parameters.get("upstream"), parameters["cfg"])
+
+
+@functools.lru_cache(maxsize=2)
+def _problem(example_dir: str, fingerprint: str, normal_tolerance: float) -> tuple[CompositionProblem, Any]:
+    example = load_example(example_dir)
+    return build_problem(example, normal_tolerance), example
+
+
+def load_problem(example: dict) -> tuple[CompositionProblem, Any]:
+    """The normalized problem of an example (built once per process and example content)."""
+    return _problem(example["dir"], example["fingerprint"], float(example.get("normal_tolerance", 0.2)))
+
+
+def run_stage(
+    stage: str,
+    example: dict,
+    upstream: dict | None,
+    cfg: dict,
+    store: str,
+    solve: Callable[[CompositionProblem, Pose | None], StageResult],
+) -> dict:
+    """Run one stage, write its artifacts atomically and return its (JSON) record."""
+    key = stage_key(stage, example, upstream, cfg)
+    out = Path(store) / "stages" / stage / key
+    problem, loaded = load_problem(example)
+    start = Pose.from_dict(upstream["pose"]) if upstream else None
+    tic = time.perf_counter()
+    result = solve(problem, start)
+    seconds = time.perf_counter() - tic
+    matrix = problem.frames.pose_to_matrix(result.pose)
+    metrics = pose_metrics(problem, result.pose)
+    accessory = loaded.accessory
+    write_fitted_accessory(accessory, matrix, out / f"fitted_accessory{accessory.path.suffix.lower()}")
+    write_json(out / "history.json", result.history)
+    write_json(out / "config.json", cfg)
+    record = {
+        "stage": stage,
+        "key": key,
+        "dir": str(out),
+        "pose": result.pose.to_dict(),
+        "matrix": matrix.tolist(),
+        "metrics": {**metrics, **{k: v for k, v in result.info.items() if isinstance(v, int | float | str | bool)}},
+        "info": result.info,
+        "seconds": seconds,
+    }
+    write_json(out / RECORD, record)
+    log.info(
+        "%s: %.1f s, intersection-free %s, region gap median %.4g",
+        stage, seconds, metrics["intersection_free"], metrics["region_gap_median"],
+    )
+    return record
+
+
+def record_is_complete(record: dict) -> bool:
+    """A cached record is usable only while its artifact folder is still there."""
+    return (Path(record["dir"]) / RECORD).is_file()

@@ -1,0 +1,84 @@
+"""The compose flow end to end: output contract, stage caching and selective re-runs."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from prefect.testing.utilities import prefect_test_harness
+
+from flows.compose import run_compose
+from meshon.io.example import load_example
+from meshon.io.mesh import load_mesh
+from tests.conftest import EXAMPLES, REPO
+from tests.independent import ipc_intersects, vertices_inside
+
+FAST = [
+    "init.orientation=input",
+    "step1.iterations=60",
+    "step2.n_candidates=20",
+    "step2.timesteps=8",
+    "step3.iterations=40",
+    "progress=false",
+]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def prefect_server():
+    with prefect_test_harness(server_startup_timeout=120):
+        yield
+
+
+def config(tmp_path: Path, *overrides: str) -> dict:
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("compose", overrides=[*FAST, f"store_dir={tmp_path / 'store'}", *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def stage_cached(output: Path) -> dict[str, bool]:
+    metrics = json.loads((output / "metrics.json").read_text())
+    return {name: stage["cached"] for name, stage in metrics["stages"].items()}
+
+
+def test_compose_writes_outputs_and_caches(tmp_path):
+    example = EXAMPLES / "torus_capsule"
+    out1 = tmp_path / "run1"
+    metrics = run_compose(example, config(tmp_path), out1)
+    for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json"):
+        assert (out1 / name).is_file(), name
+    for stage in ("initialize", "step1_tight_fit", "step2_trajectory", "step3_rigid_finetune"):
+        assert (out1 / "stages" / stage / "record.json").is_file()
+        assert (out1 / "stages" / stage / "history.json").is_file()
+    assert not any(stage_cached(out1).values())
+    assert metrics["overall"]["intersection_free"] is True
+
+    # independent check of the written files
+    base = load_example(example).base
+    fitted = load_mesh(out1 / "fitted_accessory.obj")
+    assert not ipc_intersects(base.vertices, base.faces, fitted.vertices, fitted.faces)
+    assert not vertices_inside(base.vertices, base.faces, fitted.vertices).any()
+    transform = json.loads((out1 / "transform.json").read_text())
+    assert set(transform["stages"]) == {"initialize", "step1_tight_fit", "step2_trajectory", "step3_rigid_finetune"}
+
+    out2 = tmp_path / "run2"
+    run_compose(example, config(tmp_path), out2)
+    assert all(stage_cached(out2).values())
+    assert (out2 / "fitted_accessory.obj").read_text() == (out1 / "fitted_accessory.obj").read_text()
+
+    out3 = tmp_path / "run3"
+    run_compose(example, config(tmp_path, "step3.iterations=20"), out3)
+    assert stage_cached(out3) == {
+        "initialize": True,
+        "step1_tight_fit": True,
+        "step2_trajectory": True,
+        "step3_rigid_finetune": False,
+    }
+
+    # artifacts deleted behind the cache's back are recomputed, not returned stale
+    shutil.rmtree(tmp_path / "store" / "stages" / "step3_rigid_finetune")
+    out4 = tmp_path / "run4"
+    run_compose(example, config(tmp_path), out4)
+    assert stage_cached(out4)["step3_rigid_finetune"] is False
+    assert (out4 / "fitted_accessory.obj").is_file()
