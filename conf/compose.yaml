@@ -12,7 +12,9 @@ example_dir: null        # ... or any folder in the example format (example.yaml
 output_dir: null         # null: Hydra's run dir (outputs/<date>/<time>, or the sweep job dir)
 store_dir: ${oc.env:MESHON_STORE,.meshon_store}   # stage artifacts and Prefect cache records
 progress: true           # progress bars
-normal_tolerance: 0.2    # |mean region normal| below this => the region wraps a limb (see meshon/problem.py)
+region:                  # how Step 2 reads the highlighted region (meshon/problem.py)
+  band_ratio: 0.3        # normals' covariance eigenvalues min/mid below this: the region wraps an axis...
+  min_mean_normal: 0.3   # ...and, when the mean normal is also below this, Step 2 approaches along that axis
 
 hydra:
   run:

@@ -54,7 +54,12 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
     """Fit the accessory of ``example_dir`` and write the output contract to ``output_dir``."""
     tic = time.perf_counter()
     spec = read_example_spec(example_dir)
-    example = {"dir": str(spec.root), "fingerprint": spec.fingerprint(), "normal_tolerance": cfg["normal_tolerance"]}
+    example = {
+        "dir": str(spec.root),
+        "fingerprint": spec.fingerprint(),
+        "band_ratio": cfg["region"]["band_ratio"],
+        "min_mean_normal": cfg["region"]["min_mean_normal"],
+    }
     store = str(Path(cfg["store_dir"]).resolve())
     records: dict[str, dict] = {}
     cached: dict[str, bool] = {}

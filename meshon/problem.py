@@ -60,8 +60,7 @@ class CompositionProblem:
     accessory_faces: np.ndarray  # (Fa, 3)
     base_diagonal: float  # base bounding-box diagonal in region units
     region_normal: np.ndarray  # (3,) area-weighted mean outward normal of the region (not normalized)
-    approach_axis: np.ndarray  # (3,) unit direction along which Step 2 offsets start poses
-    approach_two_sided: bool  # True when the mean normal vanishes (e.g. around a finger)
+    approach_axes: np.ndarray  # (K, 3) unit directions along which Step 2 offsets start poses
     base_bvh: TriangleBVH = field(repr=False)
     region_bvh: TriangleBVH = field(repr=False)
     accessory_bvh: TriangleBVH = field(repr=False)
@@ -74,12 +73,29 @@ class CompositionProblem:
         return self.base_vertices[self.region_vertex_ids]
 
 
-def build_problem(example: Example, normal_tolerance: float = 0.2, threads: int = 0) -> CompositionProblem:
-    """Normalize an example and build its BVHs.
+def _approach_axes(normals: np.ndarray, mean_normal: np.ndarray, band_ratio: float, min_mean_normal: float) -> np.ndarray:
+    """Directions (K, 3) along which Step 2 offsets its start poses.
 
-    ``normal_tolerance``: when |mean region normal| / mean |face normal| is below it, the region
-    wraps around a limb and Step 2 approaches along the least-variance axis of the normals, both ways.
+    The paper's: the mean region normal. A region that wraps a limb (a finger, a wrist) has its
+    normals all across one axis (smallest / middle eigenvalue of their covariance below
+    ``band_ratio``) and a mean normal that nearly cancels (norm below ``min_mean_normal``, as a
+    fraction of the mean face-normal length); the way on is then along that axis, from either
+    side. Each start pose draws one of the returned directions.
     """
+    weights = np.linalg.norm(normals, axis=1)
+    unit = normals / np.maximum(weights, 1e-30)[:, None]
+    values, vectors = np.linalg.eigh((unit * weights[:, None]).T @ unit / max(weights.sum(), 1e-30))
+    norm = float(np.linalg.norm(mean_normal))
+    wraps = values[0] < band_ratio * values[1] and norm < min_mean_normal
+    if wraps or norm < 1e-6:
+        return np.stack([vectors[:, 0], -vectors[:, 0]])
+    return (mean_normal / norm)[None]
+
+
+def build_problem(
+    example: Example, band_ratio: float = 0.3, min_mean_normal: float = 0.3, threads: int = 0
+) -> CompositionProblem:
+    """Normalize an example and build its BVHs (``band_ratio``, ``min_mean_normal``: see :func:`_approach_axes`)."""
     base, acc = example.base, example.accessory
     region_tris = base.faces[example.region_faces]
     region_vertex_ids = np.unique(region_tris)
@@ -96,13 +112,7 @@ def build_problem(example: Example, normal_tolerance: float = 0.2, threads: int 
 
     normals = face_normals(base_vertices, region_tris)  # (R, 3), length = 2 * area
     mean_normal = normals.sum(axis=0) / max(np.linalg.norm(normals, axis=1).sum(), 1e-30)
-    if np.linalg.norm(mean_normal) >= normal_tolerance:
-        axis, two_sided = mean_normal / np.linalg.norm(mean_normal), False
-    else:
-        unit = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
-        weights = np.linalg.norm(normals, axis=1)
-        cov = (unit * weights[:, None]).T @ unit
-        axis, two_sided = np.linalg.eigh(cov)[1][:, 0], True
+    approach_axes = _approach_axes(normals, mean_normal, band_ratio, min_mean_normal)
 
     return CompositionProblem(
         frames=frames,
@@ -114,8 +124,7 @@ def build_problem(example: Example, normal_tolerance: float = 0.2, threads: int 
         accessory_faces=acc.faces,
         base_diagonal=base.bbox_diagonal / region_diag,
         region_normal=mean_normal,
-        approach_axis=axis,
-        approach_two_sided=two_sided,
+        approach_axes=approach_axes,
         base_bvh=TriangleBVH(base_vertices, base.faces, threads),
         region_bvh=TriangleBVH(base_vertices, region_tris, threads),
         accessory_bvh=TriangleBVH(acc_vertices, acc.faces, threads),

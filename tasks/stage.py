@@ -1,6 +1,7 @@
 """What every stage task shares: cache keys, the run store layout and the stage record.
 
-Cache key of a stage = sha256(stage name, content hash of the example's files, the upstream
+Cache key of a stage = sha256(stage name, content hash of the example's files and the
+``region`` settings, the upstream
 stage's key, the stage's own config section, the meshon code hash). So a re-run reuses every
 unchanged stage, and a change to ``step3.*`` re-runs Step 3 only. Artifacts live in
 ``<store>/stages/<stage>/<key>/``; Prefect's cache records (small JSON) in ``<store>/prefect``.
@@ -32,7 +33,7 @@ RECORD = "record.json"
 def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict) -> str:
     payload = {
         "stage": stage,
-        "example": example["fingerprint"],
+        "example": {k: v for k, v in example.items() if k != "dir"},  # file contents + region settings, not paths
         "upstream": upstream["key"] if upstream else None,
         "cfg": cfg,
         "code": code_version(),
@@ -46,14 +47,14 @@ def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
 
 
 @functools.lru_cache(maxsize=2)
-def _problem(example_dir: str, fingerprint: str, normal_tolerance: float) -> tuple[CompositionProblem, Any]:
+def _problem(example_dir: str, fingerprint: str, band_ratio: float, min_mean_normal: float) -> tuple[CompositionProblem, Any]:
     example = load_example(example_dir)
-    return build_problem(example, normal_tolerance), example
+    return build_problem(example, band_ratio, min_mean_normal), example
 
 
 def load_problem(example: dict) -> tuple[CompositionProblem, Any]:
     """The normalized problem of an example (built once per process and example content)."""
-    return _problem(example["dir"], example["fingerprint"], float(example.get("normal_tolerance", 0.2)))
+    return _problem(example["dir"], example["fingerprint"], example["band_ratio"], example["min_mean_normal"])
 
 
 def run_stage(

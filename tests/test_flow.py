@@ -9,11 +9,11 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from prefect.testing.utilities import prefect_test_harness
 
+from evaluation.independent_check import ipc_intersects, vertices_inside
 from flows.compose import run_compose
 from meshon.io.example import load_example
 from meshon.io.mesh import load_mesh
 from tests.conftest import EXAMPLES, REPO
-from tests.independent import ipc_intersects, vertices_inside
 
 FAST = [
     "init.orientation=input",

@@ -2,11 +2,11 @@
 
 import trimesh
 
+from evaluation.independent_check import ipc_intersects
 from meshon.geometry.intersection import IntersectionTest
 from meshon.rigid.pose import Pose
 from meshon.rigid.rotation import axis_angle_to_matrix
 from tests.conftest import problem_of
-from tests.independent import ipc_intersects
 
 
 def _placed(problem, translation=(0.0, 0.0, 0.0)):

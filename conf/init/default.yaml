@@ -4,8 +4,8 @@ translation_jitter: 0.0        # std of the Gaussian jitter eta on t* = region c
 orientation: search            # search | input (keep the accessory file's orientation)
 random_candidates: 0           # random rotations tried besides the 24 axis-aligned ones
 include_input_placement: true  # also try the pose the accessory has in its file when it sits near the region
-search_iterations: 30          # short Step-1 fit per candidate
-search_points: 1000            # vertices per side in those fits
+search_iterations: 20          # short Step-1 fit per candidate
+search_points: 500             # vertices per side in those fits
 search_lr_rotation: 0.05
 search_lr_translation: 0.02
 search_lr_scale: 0.02

@@ -11,7 +11,9 @@ widen_factor: 1.5          # sigma_rot, sigma_par *= widen_factor after each rou
 samples_per_round: 100
 max_rounds: 30
 proximity_threshold: 0.5   # l of L_p ranking the timesteps, region units
-loss_points: 2048          # vertices per side when ranking 2500 timesteps; null = all
+loss_points: 2048          # vertices per side of L_p for the best-screened timesteps; null = all
+screen_points: 256         # vertices per side of the first ranking of all n x m timesteps
+screen_keep: 200           # timesteps re-scored with loss_points
 criterion: exact           # exact (edge crossings + winding numbers) | barrier (the paper's L_IPC > 0)
 barrier_h: 0.01            # h of the barrier criterion, region units
 seed: 0

@@ -7,9 +7,14 @@ proximity_threshold: 0.5     # l (paper: 0.5), region units
 barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # paper: L = L_p + L_IPC
 barrier_weight: 1.0          # initial barrier stiffness kappa
+barrier: ipc                 # ipc: full IPC barrier (vertex-face both ways + edge-edge, ipctk) | paper: b_h(d) on accessory vertices
+ipc_margin: 0.02             # ipc: base faces this close to the accessory's box enter the collision mesh, region units
 barrier_sides: both          # accessory (paper: accessory vertices vs base) | both (+ base vertices vs accessory)
 barrier_edge_spacing: 0.005  # extra barrier points along accessory edges, region units; 0 = vertices only (paper)
 barrier_max_edge_points: 50000
+adaptive_stiffness: true     # IPC's initial kappa: one contact at balance_distance*h balances the proximity pull
+balance_distance: 0.5
+stiffness_anneal: false      # interior-point continuation: kappa decays from the adaptive value to barrier_weight
 stiffness_growth: 2.0        # IPC adaptive stiffness: kappa *= 2 after a blocked step; 1 = fixed
 max_stiffness: 1.0e+6        # cap of kappa
 min_separation: 1.0e-4       # accepted poses keep every accessory vertex this far from the base, region units

@@ -37,11 +37,6 @@ EXAMPLES = {
         "accessory": ("acc_glasses_aviators_hubs.obj", "aviator glasses", "metal"),
         "region": {"rule": "near_accessory", "radius": 0.05},
     },
-    "beanie_head_hubs": {
-        "base": ("base_head_hubs.obj", "a stylised bald head"),
-        "accessory": ("acc_hat_beanie_hubs.obj", "a knitted beanie", "soft knitted wool"),
-        "region": {"rule": "near_accessory", "radius": 0.05},
-    },
     "ring_hand_makehuman": {
         "base": ("base_hand_makehuman_right.obj", "a right hand"),
         "accessory": ("acc_ring_band_massey.obj", "a plain ring", "gold"),

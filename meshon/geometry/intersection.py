@@ -46,7 +46,8 @@ class IntersectionTest:
         self._representatives = first  # one vertex per accessory component
         b0 = problem.base_vertices[problem.base_edges[:, 0]]
         b1 = problem.base_vertices[problem.base_edges[:, 1]]
-        self._base_edge_lo, self._base_edge_hi = np.minimum(b0, b1), np.maximum(b0, b1)
+        self._base_edge_mid = (0.5 * (b0 + b1)).astype(np.float32)  # (Eb, 3) box centres
+        self._base_edge_half = (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32)  # (Eb, 3) half extents, padded
 
     def winding_numbers(self, points: np.ndarray) -> np.ndarray:
         """Generalized winding number (N,) of base-frame points w.r.t. the base."""
@@ -58,8 +59,8 @@ class IntersectionTest:
 
     def _nearby_base_edges(self, world: np.ndarray) -> np.ndarray:
         lo, hi = world.min(axis=0), world.max(axis=0)
-        pad = 1e-6 * max(float(np.linalg.norm(hi - lo)), 1e-12)
-        near = np.all(self._base_edge_hi >= lo - pad, axis=1) & np.all(self._base_edge_lo <= hi + pad, axis=1)
+        center, half = (0.5 * (lo + hi)).astype(np.float32), (0.5 * (hi - lo)).astype(np.float32)
+        near = np.all(np.abs(self._base_edge_mid - center) <= half + self._base_edge_half, axis=1)  # boxes overlap
         return np.flatnonzero(near)
 
     def _base_edges_crossing(self, pose: Pose, world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

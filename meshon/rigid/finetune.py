@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from meshon.contact.ipc_barrier import IPCBarrier
 from meshon.geometry.intersection import IntersectionTest
 from meshon.losses.barrier import barrier
 from meshon.losses.proximity import proximity_loss
@@ -41,9 +42,14 @@ class Step3Config:
     barrier_h: float  # h, region units (paper: 0.01)
     proximity_weight: float  # w_p (paper: 1)
     barrier_weight: float  # w_b (paper: 1)
+    barrier: str  # "paper": b_h(d) on accessory vertices (options below); "ipc": full IPC barrier via ipctk
+    ipc_margin: float  # "ipc": base faces within this distance of the accessory's box enter the collision mesh
     barrier_sides: str  # "accessory" (paper: accessory vertices vs base faces) or "both" (+ base vertices vs accessory faces)
     barrier_edge_spacing: float  # accessory edges also carry barrier points this far apart, region units (0: vertices only)
     barrier_max_edge_points: int
+    adaptive_stiffness: bool  # IPC's kappa initialization: one contact at balance_distance balances the proximity pull
+    balance_distance: float  # as a fraction of h
+    stiffness_anneal: bool  # interior-point continuation: kappa decays geometrically to barrier_weight by the end
     stiffness_growth: float  # IPC's adaptive stiffness: kappa *= growth after a fully rejected step (1: fixed)
     max_stiffness: float  # cap of kappa
     min_separation: float  # smallest accepted accessory-vertex-to-base distance, region units
@@ -62,13 +68,40 @@ def _blend(params: PoseParameters, old: list[torch.Tensor], new: list[torch.Tens
             p.copy_(a + alpha * (b - a))
 
 
+def _line_search(
+    params: PoseParameters, old: list[torch.Tensor], new: list[torch.Tensor], accept, max_backtracks: int
+) -> float:
+    """Largest alpha in 1, 1/2, ... with old + alpha (new - old) accepted; sets the parameters; 0 if none."""
+    alpha = 1.0
+    for _ in range(max_backtracks + 1):
+        _blend(params, old, new, alpha)
+        if accept(params.pose()):
+            return alpha
+        alpha *= 0.5
+    _blend(params, old, new, 0.0)
+    return 0.0
+
+
+def _balancing_stiffness(distances: RigidDistances, params: PoseParameters, cfg: Step3Config) -> float:
+    """kappa such that the force of one contact at d = balance_distance * h equals the net proximity force."""
+    params.zero_grad()
+    (cfg.proximity_weight * proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)).backward()
+    pull = float(torch.linalg.norm(params.translation.grad))
+    params.zero_grad()
+    half = torch.tensor(cfg.balance_distance * cfg.barrier_h, dtype=torch.float64, requires_grad=True)
+    (force,) = torch.autograd.grad(barrier(half, cfg.barrier_h), half)
+    return pull / max(abs(float(force)), 1e-30)
+
+
 def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, progress: bool = True) -> StageResult:
     """Run Step 3 from the intersection-free ``pose``; returns the lowest-loss accepted pose."""
-    distances = RigidDistances.build(problem, cfg.max_points, cfg.seed)
+    distances = RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
     barrier_distances = RigidDistances.build(problem, None, cfg.seed)
     test = IntersectionTest(problem)
     if test.intersects(pose):
         raise ValueError("step3 needs an intersection-free start pose (Step 2 output)")
+    if cfg.barrier not in ("paper", "ipc"):
+        raise ValueError(f"step3.barrier must be 'paper' or 'ipc', got {cfg.barrier!r}")
     if cfg.barrier_sides not in ("accessory", "both"):
         raise ValueError(f"step3.barrier_sides must be 'accessory' or 'both', got {cfg.barrier_sides!r}")
     params = PoseParameters(pose)
@@ -79,28 +112,43 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
         else np.zeros((0, 3))
     )
     kappa = cfg.barrier_weight
+    if cfg.adaptive_stiffness:
+        kappa = max(kappa, _balancing_stiffness(distances, params, cfg))
+    ipc = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin) if cfg.barrier == "ipc" else None
+    all_local = torch.as_tensor(problem.accessory_vertices)
 
-    def objective() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        l_p = proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)
+    def contact_potential() -> torch.Tensor:
+        if ipc is not None:
+            return ipc(params.apply(all_local), params.pose())
         l_ipc = barrier(barrier_distances.base_distances(params), cfg.barrier_h).sum()
         if len(edge_points):
             l_ipc = l_ipc + barrier(barrier_distances.base_distances(params, edge_points), cfg.barrier_h).sum()
         if cfg.barrier_sides == "both":
             l_ipc = l_ipc + barrier(barrier_distances.base_vertex_distances(params, cfg.barrier_h), cfg.barrier_h).sum()
+        return l_ipc
+
+    def objective() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        l_p = proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)
+        l_ipc = contact_potential()
         return cfg.proximity_weight * l_p + kappa * l_ipc, l_p, l_ipc
 
     optimizer = make_optimizer(params, cfg.lr_rotation, cfg.lr_translation, cfg.lr_scale)
 
     def accept(candidate: Pose) -> bool:
         world = candidate.apply(problem.accessory_vertices)
-        if problem.base_bvh.distance(world).min() < cfg.min_separation:
-            return False
-        return not test.intersects(candidate)
+        if ipc is not None:
+            separation = ipc.min_distance(world, candidate)  # all primitive pairs, edge-edge included
+        else:
+            separation = float(problem.base_bvh.distance(world).min())
+        return separation >= cfg.min_separation and not test.intersects(candidate)
 
     history: dict[str, list[float]] = {"loss": [], "proximity": [], "barrier": [], "step": []}
     best = (float("inf"), pose)
     rejected = 0
-    for _ in tqdm(range(cfg.iterations), desc="step3 rigid finetune", disable=not progress, leave=False):
+    kappa_start = kappa
+    for it in tqdm(range(cfg.iterations), desc="step3 rigid finetune", disable=not progress, leave=False):
+        if cfg.stiffness_anneal and it > 0:
+            kappa = max(cfg.barrier_weight, min(kappa, kappa_start * (cfg.barrier_weight / kappa_start) ** (it / cfg.iterations)))
         optimizer.zero_grad()
         loss, l_p, l_ipc = objective()
         loss.backward()
@@ -111,19 +159,18 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
         history["proximity"].append(float(l_p.detach()))
         history["barrier"].append(float(l_ipc.detach()))
         old = _state(params)
+        grads = [p.grad.detach().clone() for p in params.parameters()]
         optimizer.step()
-        new = _state(params)
-        alpha = 1.0
-        for _ in range(cfg.max_backtracks + 1):
-            _blend(params, old, new, alpha)
-            if accept(params.pose()):
-                break
-            alpha *= 0.5
-        else:
-            _blend(params, old, new, 0.0)
-            alpha = 0.0
-            rejected += 1
+        alpha = _line_search(params, old, _state(params), accept, cfg.max_backtracks)
+        if alpha == 0.0:
+            # Adam's per-coordinate scaling can point into a contact; the plain gradient, which the
+            # barrier dominates near contact, cannot: try it before giving up on this iteration.
+            norm = torch.sqrt(sum((g**2).sum() for g in grads)).clamp_min(1e-30)
+            descent = [a - cfg.lr_translation * g / norm for a, g in zip(old, grads, strict=True)]
+            alpha = _line_search(params, old, descent, accept, cfg.max_backtracks)
             optimizer.state.clear()  # drop the momentum that pushed into the base
+        if alpha == 0.0:
+            rejected += 1
             kappa = min(kappa * cfg.stiffness_growth, cfg.max_stiffness)
         history["step"].append(alpha)
     # score the last iterate too

@@ -89,7 +89,7 @@ def initialize(problem: CompositionProblem, cfg: InitConfig, progress: bool = Tr
         max_points=cfg.search_points,
         seed=cfg.seed,
     )
-    distances = RigidDistances.build(problem, cfg.search_points, cfg.seed)
+    distances = RigidDistances.build(problem, cfg.search_points, cfg.seed, cfg.proximity_threshold)
     scores = []
     for _, pose, _ in tqdm(candidates, desc="init orientation search", disable=not progress, leave=False):
         fitted = tight_fit(problem, pose, fit_cfg, distances, progress=False).pose

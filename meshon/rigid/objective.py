@@ -22,21 +22,51 @@ def subsample(n: int, max_points: int | None, rng: np.random.Generator) -> np.nd
 class RigidDistances:
     """Squared distances accessory -> region, region -> accessory and accessory -> base."""
 
-    def __init__(self, problem: CompositionProblem, acc_ids: np.ndarray, region_ids: np.ndarray) -> None:
+    def __init__(
+        self, problem: CompositionProblem, acc_ids: np.ndarray, region_ids: np.ndarray, threshold: float | None = None
+    ) -> None:
         self.problem = problem
+        self.threshold = threshold  # l: entries provably beyond it are not searched (their value is l^2)
         self.acc_local = problem.accessory_vertices[acc_ids]  # (Na, 3)
         self.acc_local_t = torch.as_tensor(self.acc_local)
         self.region_points = problem.region_vertices[region_ids]  # (Nr, 3)
         self.region_points_t = torch.as_tensor(self.region_points)
         self.region_tris = problem.base_vertices[problem.base_faces[problem.region_faces]]  # (R, 3, 3)
         self.acc_tris = problem.accessory_vertices[problem.accessory_faces]  # (Fa, 3, 3)
+        self.region_sphere = _bounding_sphere(problem.region_vertices)
+        self.acc_sphere = _bounding_sphere(problem.accessory_vertices)  # local frame
 
     @staticmethod
-    def build(problem: CompositionProblem, max_points: int | None, seed: int) -> "RigidDistances":
+    def build(
+        problem: CompositionProblem, max_points: int | None, seed: int, threshold: float | None = None
+    ) -> "RigidDistances":
         rng = np.random.default_rng(seed)
         acc_ids = subsample(len(problem.accessory_vertices), max_points, rng)
         region_ids = subsample(len(problem.region_vertex_ids), max_points, rng)
-        return RigidDistances(problem, acc_ids, region_ids)
+        return RigidDistances(problem, acc_ids, region_ids, threshold)
+
+    def _within(self, points: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+        """Indices of points whose distance to a sphere-bounded surface can be below the threshold."""
+        if self.threshold is None:
+            return np.arange(len(points))
+        lower = np.linalg.norm(points - center, axis=1) - radius  # distance to the bounding sphere
+        return np.flatnonzero(lower < self.threshold)
+
+    def _acc_candidates(self, world: np.ndarray) -> np.ndarray:
+        return self._within(world, *self.region_sphere)
+
+    def _region_candidates(self, pose: Pose) -> np.ndarray:
+        center, radius = self.acc_sphere
+        return self._within(self.region_points, pose.apply(center[None])[0], pose.scale * radius)
+
+    def _fill(self, n: int, ids: np.ndarray, values):
+        """Length-n squared distances: ``values`` at ``ids``, l^2 (masked) elsewhere."""
+        far = float("inf") if self.threshold is None else self.threshold**2
+        if isinstance(values, torch.Tensor):
+            return torch.full((n,), far, dtype=values.dtype).index_put((torch.as_tensor(ids),), values)
+        out = np.full(n, far)
+        out[ids] = values
+        return out
 
     def _nearest_on_region(self, points: np.ndarray) -> np.ndarray:
         face, bary = self.problem.region_bvh.closest(points)
@@ -49,11 +79,15 @@ class RigidDistances:
     def proximity_terms(self, params: PoseParameters) -> tuple[torch.Tensor, torch.Tensor]:
         """(Na,) squared distances of posed accessory vertices to the region and (Nr,) of region vertices to it."""
         x = params.apply(self.acc_local_t)  # (Na, 3) base frame
-        nearest_region = torch.as_tensor(self._nearest_on_region(x.detach().numpy()))
-        acc_sq = ((x - nearest_region) ** 2).sum(-1)
+        ids = self._acc_candidates(x.detach().numpy())
+        nearest_region = torch.as_tensor(self._nearest_on_region(x.detach().numpy()[ids]))
+        acc_sq = self._fill(len(x), ids, ((x[ids] - nearest_region) ** 2).sum(-1))
         pose = params.pose()
-        nearest_local = torch.as_tensor(self._nearest_on_accessory_local(pose.inverse_apply(self.region_points)))
-        region_sq = ((self.region_points_t - params.apply(nearest_local)) ** 2).sum(-1)
+        rids = self._region_candidates(pose)
+        nearest_local = torch.as_tensor(self._nearest_on_accessory_local(pose.inverse_apply(self.region_points[rids])))
+        region_sq = self._fill(
+            len(self.region_points), rids, ((self.region_points_t[rids] - params.apply(nearest_local)) ** 2).sum(-1)
+        )
         return acc_sq, region_sq
 
     def base_distances(self, params: PoseParameters, local_points: torch.Tensor | None = None) -> torch.Tensor:
@@ -78,9 +112,12 @@ class RigidDistances:
     def squared_terms(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
         """Numpy version of :meth:`proximity_terms` at a fixed pose (no gradient)."""
         x = pose.apply(self.acc_local)
-        acc_sq = ((x - self._nearest_on_region(x)) ** 2).sum(-1)
-        nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(self.region_points)))
-        region_sq = ((self.region_points - nearest) ** 2).sum(-1)
+        ids = self._acc_candidates(x)
+        acc_sq = self._fill(len(x), ids, ((x[ids] - self._nearest_on_region(x[ids])) ** 2).sum(-1))
+        rids = self._region_candidates(pose)
+        points = self.region_points[rids]
+        nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(points)))
+        region_sq = self._fill(len(self.region_points), rids, ((points - nearest) ** 2).sum(-1))
         return acc_sq, region_sq
 
     def tightness(self, pose: Pose, threshold: float) -> float:
@@ -113,3 +150,9 @@ def edge_samples(vertices: np.ndarray, edges: np.ndarray, spacing: float, max_sa
     t = (k / (np.repeat(counts, counts) + 1))[:, None]
     e = edges[edge_ids]
     return (1 - t) * vertices[e[:, 0]] + t * vertices[e[:, 1]]
+
+
+def _bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """A sphere (centre (3,), radius) containing all points: the bbox centre and the farthest point."""
+    center = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    return center, float(np.linalg.norm(points - center, axis=1).max())

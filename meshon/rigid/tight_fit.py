@@ -47,7 +47,7 @@ def tight_fit(
     progress: bool = True,
 ) -> StageResult:
     """Run Step 1 from ``pose``; returns the pose with the lowest L_p seen."""
-    distances = distances or RigidDistances.build(problem, cfg.max_points, cfg.seed)
+    distances = distances or RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
     params = PoseParameters(pose)
     optimizer = make_optimizer(params, cfg.lr_rotation, cfg.lr_translation, cfg.lr_scale)
     losses: list[float] = []

@@ -2,11 +2,13 @@
 
 Start poses are drawn around the Step-1 pose R1: a rotation perturbation e ~ N(0, sigma_rot),
 a scale multiplier s ~ U(s_min, s_max), and a translation split across (t_perp ~ N(0, sigma_perp))
-and along (t_par ~ N(mu_par, sigma_par)) the region's mean normal. sigma_rot and sigma_par widen
+and along (t_par ~ N(mu_par, sigma_par)) the region's mean normal (or, for a region wrapping a limb,
+its axis; see :func:`meshon.problem._approach_axes`). sigma_rot and sigma_par widen
 after each round until n start poses are intersection-free. Each start pose is SLERPed to R1 in
 m timesteps (rotation by SLERP, translation and log-scale linearly); among all intersection-free
 timesteps the tightest one (lowest L_p) is R2. Timesteps are checked in order of increasing L_p
-and the first intersection-free one is taken, which gives the same argmin with fewer checks.
+and the first intersection-free one is taken, which gives the same argmin with fewer checks;
+L_p is first screened on a few vertices and only the best timesteps are scored in full.
 """
 
 import logging
@@ -40,6 +42,8 @@ class Step2Config:
     max_rounds: int
     proximity_threshold: float  # l of L_p used to rank timesteps, region units
     loss_points: int | None  # vertices per side used to rank timesteps (None: all)
+    screen_points: int  # vertices per side of a first, cheap ranking of all n x m timesteps
+    screen_keep: int  # timesteps re-ranked with loss_points after screening
     criterion: str  # "exact" (edge crossings + winding numbers) or "barrier" (paper: L_IPC > 0)
     barrier_h: float  # h of the "barrier" criterion, region units
     seed: int
@@ -68,14 +72,12 @@ def sample_start_poses(
     rng: np.random.Generator, count: int,
 ) -> list[Pose]:
     """Draw ``count`` start poses around ``pose1`` (see module docstring)."""
-    axis = problem.approach_axis
-    basis = np.linalg.svd(axis[None])[2][1:]  # (2, 3) orthonormal basis of the plane across the axis
     poses = []
     for _ in range(count):
+        axis = problem.approach_axes[rng.integers(len(problem.approach_axes))]
+        basis = np.linalg.svd(axis[None])[2][1:]  # (2, 3) orthonormal basis of the plane across the axis
         rotation = axis_angle_to_matrix(rng.normal(0.0, sigma_rot, 3)) @ pose1.rotation
         t_par = rng.normal(cfg.mu_parallel, sigma_par)
-        if problem.approach_two_sided and rng.random() < 0.5:
-            t_par = -t_par
         t_perp = rng.normal(0.0, cfg.sigma_perpendicular, 2) @ basis
         scale = pose1.scale * rng.uniform(cfg.scale_min, cfg.scale_max)
         poses.append(Pose(rotation, pose1.translation + t_par * axis + t_perp, scale))
@@ -91,6 +93,21 @@ def trajectory(start: Pose, end: Pose, timesteps: int) -> list[Pose]:
         Pose(rotations[k], (1 - tau) * start.translation + tau * end.translation, float(np.exp(log_s[k])))
         for k, tau in enumerate(taus)
     ]
+
+
+def _rank(problem: CompositionProblem, poses: list[Pose], cfg: Step2Config, progress: bool) -> list[tuple[int, float]]:
+    """(index, L_p) of every pose, best first: a cheap screening on ``screen_points`` vertices per side,
+    then the best ``screen_keep`` re-scored on ``loss_points``; the rest follow in screening order."""
+    screen = RigidDistances.build(problem, cfg.screen_points, cfg.seed, cfg.proximity_threshold)
+    rough = np.array(
+        [screen.proximity_value(p, cfg.proximity_threshold)
+         for p in tqdm(poses, desc="step2 timesteps", disable=not progress, leave=False)]
+    )
+    rough_order = np.argsort(rough, kind="stable")
+    fine = RigidDistances.build(problem, cfg.loss_points, cfg.seed, cfg.proximity_threshold)
+    head = [(int(i), fine.proximity_value(poses[i], cfg.proximity_threshold)) for i in rough_order[: cfg.screen_keep]]
+    head.sort(key=lambda item: item[1])
+    return head + [(int(i), float(rough[i])) for i in rough_order[cfg.screen_keep :]]
 
 
 def trajectory_solve(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool = True) -> StageResult:
@@ -118,16 +135,10 @@ def trajectory_solve(problem: CompositionProblem, pose1: Pose, cfg: Step2Config,
             sigma_rot *= cfg.widen_factor
             sigma_par *= cfg.widen_factor
 
-    distances = RigidDistances.build(problem, cfg.loss_points, cfg.seed)
     timesteps = [(i, k, p) for i, s in enumerate(starts) for k, p in enumerate(trajectory(s, pose1, cfg.timesteps))]
-    scores = np.array(
-        [
-            distances.proximity_value(p, cfg.proximity_threshold)
-            for _, _, p in tqdm(timesteps, desc="step2 timesteps", disable=not progress, leave=False)
-        ]
-    )
+    order = _rank(problem, [p for _, _, p in timesteps], cfg, progress)
     checks_before = intersects.checks
-    for idx in np.argsort(scores, kind="stable"):
+    for idx, score in order:
         i, k, pose = timesteps[idx]
         if k == 0 or not intersects(pose):  # k == 0 is a start pose, already known to be free
             info = {
@@ -138,9 +149,9 @@ def trajectory_solve(problem: CompositionProblem, pose1: Pose, cfg: Step2Config,
                 "chosen_trajectory": int(i),
                 "chosen_timestep": int(k),
                 "timestep_checks": intersects.checks - checks_before,
-                "final_proximity": float(scores[idx]),
+                "final_proximity": score,
                 "criterion": cfg.criterion,
             }
-            log.info("step2: trajectory %d timestep %d/%d, L_p %.4g", i, k, cfg.timesteps - 1, scores[idx])
-            return StageResult(pose, {"timestep_proximity": scores.tolist()}, info)
+            log.info("step2: trajectory %d timestep %d/%d, L_p %.4g", i, k, cfg.timesteps - 1, score)
+            return StageResult(pose, {"ranked_proximity": [s for _, s in order[: cfg.screen_keep]]}, info)
     raise AssertionError("unreachable: every start pose is intersection-free")

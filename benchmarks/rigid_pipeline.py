@@ -1,0 +1,100 @@
+"""Speed of initialization + Steps 1-3 on an 8646-vertex accessory and a 107k-face base.
+
+    python benchmarks/rigid_pipeline.py [--repeat 1] [--output docs/benchmarks/rigid_pipeline.json]
+
+The base is the shipped MakeHuman body subdivided once (midpoint, 26756 -> 107024 faces); the
+accessory a torus headband of 131 x 66 = 8646 vertices (17292 faces, the size of the paper's
+supplementary BVH test); the region the faces within a slab round the forehead. The
+stages run through the library with the default config (no Prefect), as `make bench` does.
+"""
+
+import argparse
+import json
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import trimesh
+import yaml
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from meshon.io.example import load_example
+from meshon.metrics import pose_metrics
+from meshon.problem import build_problem
+from meshon.rigid.finetune import Step3Config, rigid_finetune
+from meshon.rigid.initialize import InitConfig, initialize
+from meshon.rigid.tight_fit import Step1Config, tight_fit
+from meshon.rigid.trajectory import Step2Config, trajectory_solve
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def make_example(folder: Path) -> None:
+    body = trimesh.load(REPO / "data" / "meshes" / "base_body_makehuman.obj", process=False)
+    base = trimesh.Trimesh(*trimesh.remesh.subdivide(body.vertices, body.faces), process=False)
+    base.export(folder / "base.obj")
+    lo, hi = base.bounds
+    height = lo[1] + 0.955 * (hi[1] - lo[1])  # forehead level (Y up)
+    region = np.flatnonzero(np.abs(base.triangles_center[:, 1] - height) < 0.012 * (hi[1] - lo[1]))
+    (folder / "region.txt").write_text(" ".join(map(str, region)))
+    band = trimesh.creation.torus(major_radius=1.0, minor_radius=0.12, major_sections=131, minor_sections=66)
+    band.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))  # axis along Y
+    band.export(folder / "accessory.obj")
+    example = {"base": {"mesh": "base.obj"}, "accessory": {"mesh": "accessory.obj"}, "region": "region.txt"}
+    (folder / "example.yaml").write_text(yaml.safe_dump(example))
+
+
+def run_once(folder: Path, cfg: dict) -> dict:
+    timings = {}
+    tic = time.perf_counter()
+    example = load_example(folder)
+    problem = build_problem(example, cfg["region"]["band_ratio"], cfg["region"]["min_mean_normal"])
+    timings["load_and_build"] = time.perf_counter() - tic
+    stages = [
+        ("initialize", lambda pose: initialize(problem, InitConfig(**cfg["init"]), progress=False)),
+        ("step1", lambda pose: tight_fit(problem, pose, Step1Config(**cfg["step1"]), progress=False)),
+        ("step2", lambda pose: trajectory_solve(problem, pose, Step2Config(**cfg["step2"]), progress=False)),
+        ("step3", lambda pose: rigid_finetune(problem, pose, Step3Config(**cfg["step3"]), progress=False)),
+    ]
+    pose = None
+    for name, run in stages:
+        tic = time.perf_counter()
+        pose = run(pose).pose
+        timings[name] = time.perf_counter() - tic
+    timings["total"] = sum(timings.values())
+    metrics = pose_metrics(problem, pose)
+    sizes = {"accessory_vertices": len(problem.accessory_vertices), "accessory_faces": len(problem.accessory_faces),
+             "base_faces": len(problem.base_faces), "region_faces": len(problem.region_faces)}
+    return {"seconds": timings, "sizes": sizes, "intersection_free": metrics["intersection_free"],
+            "region_gap_median": metrics["region_gap_median"], "accessory_gap_p10": metrics["accessory_gap_p10"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "rigid_pipeline.json")
+    parser.add_argument("overrides", nargs="*")
+    args = parser.parse_args()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        make_example(folder)
+        runs = [run_once(folder, cfg) for _ in range(args.repeat)]
+    result = {
+        "runs": runs,
+        "machine": {"cpu_count": torch.get_num_threads(), "platform": platform.platform(),
+                    "python": platform.python_version(), "torch": torch.__version__},
+        "overrides": args.overrides,
+    }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))  # noqa: T201
+
+
+if __name__ == "__main__":
+    main()

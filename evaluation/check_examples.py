@@ -1,0 +1,47 @@
+"""Run every built-in example through the compose flow and check the outputs independently.
+
+    python -m evaluation.check_examples [--examples a b ...] [--output outputs/check] [overrides ...]
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import pandas as pd
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from evaluation.independent_check import check_composition
+from flows.compose import EXAMPLES, REPO, run_compose
+from meshon.io.example import load_example
+from meshon.io.mesh import load_mesh
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--examples", nargs="*", default=None)
+    parser.add_argument("--output", type=Path, default=REPO / "outputs" / "check")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. step3.iterations=100")
+    args = parser.parse_args()
+    names = args.examples or sorted(p.name for p in EXAMPLES.iterdir() if (p / "example.yaml").is_file())
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
+    rows = []
+    for name in names:
+        out = args.output / name
+        metrics = run_compose(EXAMPLES / name, cfg, out)
+        example = load_example(EXAMPLES / name)
+        fitted = load_mesh(next(out.glob("fitted_accessory.*")))
+        check = check_composition(
+            example.base.vertices, example.base.faces, example.region_faces, fitted.vertices, fitted.faces
+        )
+        rows.append({"example": name, **check, "seconds": metrics["overall"]["seconds"],
+                     "region_gap_median": metrics["overall"]["region_gap_median"]})
+        print(json.dumps(rows[-1]))  # noqa: T201
+    table = pd.DataFrame(rows)
+    print(table.to_markdown(index=False) if hasattr(table, "to_markdown") else table)  # noqa: T201
+    table.to_csv(args.output / "check.csv", index=False)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Contact potentials beyond the paper's vertex-face barrier (ipctk)."""
