@@ -1,0 +1,33 @@
+"""conf/ composes, matches the stage config dataclasses key for key, and meshon stays pure."""
+
+import subprocess
+import sys
+
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from meshon.rigid.finetune import Step3Config
+from meshon.rigid.initialize import InitConfig
+from meshon.rigid.tight_fit import Step1Config
+from meshon.rigid.trajectory import Step2Config
+from tests.conftest import REPO
+
+
+def test_every_stage_section_builds_its_config():
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("compose"), resolve=False)
+    for section, schema in (("init", InitConfig), ("step1", Step1Config), ("step2", Step2Config), ("step3", Step3Config)):
+        fields = set(schema.__dataclass_fields__)
+        assert set(cfg[section]) == fields, section
+        schema(**cfg[section])
+    # the paper's values are the defaults
+    assert cfg["init"]["scale_factor"] == 2.0
+    assert cfg["step1"]["proximity_threshold"] == 0.5 and cfg["step3"]["barrier_h"] == 0.01
+    assert cfg["step2"]["n_candidates"] == 100 and cfg["step2"]["timesteps"] == 25
+
+
+def test_meshon_does_not_import_orchestration():
+    code = "import sys, meshon.rigid.finetune, meshon.rigid.trajectory, meshon.io.export, meshon.metrics; " \
+           "print(sorted(m for m in sys.modules if m.split('.')[0] in ('prefect', 'hydra', 'omegaconf')))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
