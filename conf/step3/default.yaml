@@ -14,7 +14,8 @@ barrier_edge_spacing: 0.005  # extra barrier points along accessory edges, regio
 barrier_max_edge_points: 50000
 adaptive_stiffness: true     # IPC's initial kappa: one contact at balance_distance*h balances the proximity pull
 balance_distance: 0.5
-stiffness_anneal: false      # interior-point continuation: kappa decays from the adaptive value to barrier_weight
+settle_iterations: 50        # then: kappa decays geometrically so contacts close in; the tightest accepted pose wins
+settle_stiffness: 1.0e-5     # overall decay factor of kappa in the settle phase
 stiffness_growth: 2.0        # IPC adaptive stiffness: kappa *= 2 after a blocked step; 1 = fixed
 max_stiffness: 1.0e+6        # cap of kappa
 min_separation: 1.0e-4       # accepted poses keep every accessory vertex this far from the base, region units

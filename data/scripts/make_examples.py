@@ -30,7 +30,7 @@ EXAMPLES = {
     "hat_head_makehuman": {
         "base": ("base_head_makehuman.obj", "a head of a man"),
         "accessory": ("acc_hat_fedora_makehuman.obj", "a fedora hat", "stiff felt"),
-        "region": {"rule": "near_accessory", "radius": 0.04},
+        "region": {"rule": "near_accessory", "radius": 0.06},
     },
     "glasses_head_hubs": {
         "base": ("base_head_hubs.obj", "a stylised bald head"),

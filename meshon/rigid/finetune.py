@@ -49,7 +49,8 @@ class Step3Config:
     barrier_max_edge_points: int
     adaptive_stiffness: bool  # IPC's kappa initialization: one contact at balance_distance balances the proximity pull
     balance_distance: float  # as a fraction of h
-    stiffness_anneal: bool  # interior-point continuation: kappa decays geometrically to barrier_weight by the end
+    settle_iterations: int  # a last phase in which kappa decays geometrically (interior-point continuation)
+    settle_stiffness: float  # kappa is multiplied by this over the settle phase
     stiffness_growth: float  # IPC's adaptive stiffness: kappa *= growth after a fully rejected step (1: fixed)
     max_stiffness: float  # cap of kappa
     min_separation: float  # smallest accepted accessory-vertex-to-base distance, region units
@@ -142,42 +143,52 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
             separation = float(problem.base_bvh.distance(world).min())
         return separation >= cfg.min_separation and not test.intersects(candidate)
 
-    history: dict[str, list[float]] = {"loss": [], "proximity": [], "barrier": [], "step": []}
-    best = (float("inf"), pose)
+    history: dict[str, list[float]] = {"loss": [], "proximity": [], "barrier": [], "step": [], "stiffness": []}
     rejected = 0
-    kappa_start = kappa
-    for it in tqdm(range(cfg.iterations), desc="step3 rigid finetune", disable=not progress, leave=False):
-        if cfg.stiffness_anneal and it > 0:
-            kappa = max(cfg.barrier_weight, min(kappa, kappa_start * (cfg.barrier_weight / kappa_start) ** (it / cfg.iterations)))
-        optimizer.zero_grad()
-        loss, l_p, l_ipc = objective()
-        loss.backward()
-        value = float(loss.detach())
-        if value < best[0]:
-            best = (value, params.pose())
-        history["loss"].append(value)
-        history["proximity"].append(float(l_p.detach()))
-        history["barrier"].append(float(l_ipc.detach()))
-        old = _state(params)
-        grads = [p.grad.detach().clone() for p in params.parameters()]
-        optimizer.step()
-        alpha = _line_search(params, old, _state(params), accept, cfg.max_backtracks)
-        if alpha == 0.0:
-            # Adam's per-coordinate scaling can point into a contact; the plain gradient, which the
-            # barrier dominates near contact, cannot: try it before giving up on this iteration.
-            norm = torch.sqrt(sum((g**2).sum() for g in grads)).clamp_min(1e-30)
-            descent = [a - cfg.lr_translation * g / norm for a, g in zip(old, grads, strict=True)]
-            alpha = _line_search(params, old, descent, accept, cfg.max_backtracks)
-            optimizer.state.clear()  # drop the momentum that pushed into the base
-        if alpha == 0.0:
-            rejected += 1
-            kappa = min(kappa * cfg.stiffness_growth, cfg.max_stiffness)
-        history["step"].append(alpha)
-    # score the last iterate too
-    with torch.no_grad():
-        final = float(objective()[0])
-    if final < best[0]:
-        best = (final, params.pose())
-    info = {"final_loss": best[0], "rejected_steps": rejected, "final_barrier_stiffness": kappa}
-    log.info("step3: loss %.4g, %d of %d steps rejected", best[0], rejected, cfg.iterations)
-    return StageResult(best[1], history, info)
+
+    def descend(iterations: int, schedule, desc: str) -> list[tuple[float, float, Pose]]:
+        """Adam steps accepted by the exact test; returns (loss, L_p, pose) of every iterate."""
+        nonlocal kappa, rejected
+        iterates = []
+        for it in tqdm(range(iterations), desc=desc, disable=not progress, leave=False):
+            kappa = schedule(it, kappa)
+            optimizer.zero_grad()
+            loss, l_p, l_ipc = objective()
+            loss.backward()
+            iterates.append((float(loss.detach()), float(l_p.detach()), params.pose()))
+            for key, value in (("loss", loss), ("proximity", l_p), ("barrier", l_ipc), ("stiffness", kappa)):
+                history[key].append(float(value.detach()) if isinstance(value, torch.Tensor) else float(value))
+            old = _state(params)
+            grads = [p.grad.detach().clone() for p in params.parameters()]
+            optimizer.step()
+            alpha = _line_search(params, old, _state(params), accept, cfg.max_backtracks)
+            if alpha == 0.0:
+                # Adam's per-coordinate scaling can point into a contact; the plain gradient, which
+                # the barrier dominates near contact, cannot: try it before giving up on this iteration.
+                norm = torch.sqrt(sum((g**2).sum() for g in grads)).clamp_min(1e-30)
+                descent = [a - cfg.lr_translation * g / norm for a, g in zip(old, grads, strict=True)]
+                alpha = _line_search(params, old, descent, accept, cfg.max_backtracks)
+                optimizer.state.clear()  # drop the momentum that pushed into the base
+            if alpha == 0.0:
+                rejected += 1
+                kappa = min(kappa * cfg.stiffness_growth, cfg.max_stiffness)
+            history["step"].append(alpha)
+        with torch.no_grad():
+            loss, l_p, _ = objective()
+        iterates.append((float(loss), float(l_p), params.pose()))
+        return iterates
+
+    iterates = descend(cfg.iterations, lambda it, k: k, "step3 rigid finetune")
+    best = min(iterates, key=lambda item: item[0])
+    if cfg.settle_iterations > 0:
+        # interior-point continuation: from the best pose, let kappa decay so contacts close in;
+        # every iterate is still exact-checked, and the tightest (lowest L_p) one is kept
+        params.load(best[2])
+        optimizer.state.clear()
+        start, decay = kappa, cfg.settle_stiffness ** (1.0 / cfg.settle_iterations)
+        settled = descend(cfg.settle_iterations, lambda it, k: min(k, start * decay ** (it + 1)), "step3 settle")
+        best = min([best, *settled], key=lambda item: item[1])
+    info = {"final_loss": best[0], "final_proximity": best[1], "rejected_steps": rejected,
+            "final_barrier_stiffness": kappa}
+    log.info("step3: loss %.4g, L_p %.4g, %d steps rejected", best[0], best[1], rejected)
+    return StageResult(best[2], history, info)
