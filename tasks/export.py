@@ -7,8 +7,8 @@ import numpy as np
 from prefect import task
 
 from meshon.io.atomic import write_json
+from meshon.io.example import load_example
 from meshon.io.export import write_composition
-from tasks.stage import load_problem
 
 
 def _stage_summary(record: dict, cached: bool) -> dict:
@@ -20,7 +20,7 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     """Write fitted_accessory.*, composition.ply, transform.json, metrics.json and stages/ to output_dir."""
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    _, loaded = load_problem(example)
+    loaded = load_example(example["dir"])
     final = list(records.values())[-1]
     suffix = loaded.accessory.path.suffix.lower()
     for name, record in records.items():

@@ -19,11 +19,9 @@ from typing import Any
 from meshon import code_version
 from meshon.io.atomic import write_json
 from meshon.io.example import load_example
-from meshon.io.export import write_fitted_accessory
-from meshon.metrics import pose_metrics
-from meshon.problem import CompositionProblem, build_problem
-from meshon.rigid.pose import Pose
-from meshon.rigid.result import StageResult
+
+# torch, Open3D and ipctk are imported only when a stage really runs (inside the functions below),
+# so a fully cached flow run starts in a few seconds.
 
 log = logging.getLogger("meshon.tasks")
 
@@ -47,12 +45,14 @@ def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
 
 
 @functools.lru_cache(maxsize=2)
-def _problem(example_dir: str, fingerprint: str, band_ratio: float, min_mean_normal: float) -> tuple[CompositionProblem, Any]:
+def _problem(example_dir: str, fingerprint: str, band_ratio: float, min_mean_normal: float) -> tuple[Any, Any]:
+    from meshon.problem import build_problem
+
     example = load_example(example_dir)
     return build_problem(example, band_ratio, min_mean_normal), example
 
 
-def load_problem(example: dict) -> tuple[CompositionProblem, Any]:
+def load_problem(example: dict) -> tuple[Any, Any]:
     """The normalized problem of an example (built once per process and example content)."""
     return _problem(example["dir"], example["fingerprint"], example["band_ratio"], example["min_mean_normal"])
 
@@ -63,9 +63,16 @@ def run_stage(
     upstream: dict | None,
     cfg: dict,
     store: str,
-    solve: Callable[[CompositionProblem, Pose | None], StageResult],
+    solve: Callable[[Any, Any], Any],
 ) -> dict:
-    """Run one stage, write its artifacts atomically and return its (JSON) record."""
+    """Run one stage, write its artifacts atomically and return its (JSON) record.
+
+    ``solve(problem, start_pose_or_None) -> StageResult`` is the meshon stage function.
+    """
+    from meshon.io.export import write_fitted_accessory
+    from meshon.metrics import pose_metrics
+    from meshon.rigid.pose import Pose
+
     key = stage_key(stage, example, upstream, cfg)
     out = Path(store) / "stages" / stage / key
     problem, loaded = load_problem(example)

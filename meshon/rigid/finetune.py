@@ -109,7 +109,7 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
     spacing = cfg.barrier_edge_spacing / pose.scale  # region units -> local units
     edge_points = torch.as_tensor(
         edge_samples(problem.accessory_vertices, problem.accessory_edges, spacing, cfg.barrier_max_edge_points)
-        if cfg.barrier_edge_spacing > 0
+        if cfg.barrier == "paper" and cfg.barrier_edge_spacing > 0
         else np.zeros((0, 3))
     )
     kappa = cfg.barrier_weight
