@@ -59,9 +59,11 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--examples", nargs="*", default=["hat_head_makehuman", "glasses_head_hubs"])
+    parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "pose_recovery.json")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. step3.iterations=100")
     args = parser.parse_args()
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false"]), resolve=True)
+        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
     rng = np.random.default_rng(args.seed)
     rows = []
     for name in args.examples:
@@ -92,8 +94,7 @@ def main() -> None:
             rows.append({"example": name, "trial": trial, "perturbed_rms": start_rms, "fitted_rms": rms,
                          "intersection_free": bool(free)})
             print(json.dumps(rows[-1]))  # noqa: T201
-    out = REPO / "docs" / "benchmarks" / "pose_recovery.json"
-    out.write_text(json.dumps(rows, indent=2))
+    args.output.write_text(json.dumps(rows, indent=2))
 
 
 if __name__ == "__main__":
