@@ -26,25 +26,27 @@ class Frames:
     accessory_center: np.ndarray  # (3,) accessory file units
     accessory_diagonal: float  # accessory file units per local unit
 
+    def _to_local(self) -> np.ndarray:
+        """4x4 from accessory file coordinates to its local frame."""
+        m = np.eye(4)
+        m[:3, :3] /= self.accessory_diagonal
+        m[:3, 3] = -self.accessory_center / self.accessory_diagonal
+        return m
+
+    def _from_base(self) -> np.ndarray:
+        """4x4 from the normalized base frame to base file coordinates."""
+        m = np.eye(4)
+        m[:3, :3] *= self.region_diagonal
+        m[:3, 3] = self.region_center
+        return m
+
     def pose_to_matrix(self, pose: Pose) -> np.ndarray:
         """4x4 similarity from accessory file coordinates to base file coordinates."""
-        to_local = np.eye(4)
-        to_local[:3, :3] /= self.accessory_diagonal
-        to_local[:3, 3] = -self.accessory_center / self.accessory_diagonal
-        from_base = np.eye(4)
-        from_base[:3, :3] *= self.region_diagonal
-        from_base[:3, 3] = self.region_center
-        return from_base @ pose.matrix() @ to_local
+        return self._from_base() @ pose.matrix() @ self._to_local()
 
     def matrix_to_pose(self, matrix: np.ndarray) -> Pose:
         """Inverse of :meth:`pose_to_matrix`."""
-        to_local = np.eye(4)
-        to_local[:3, :3] /= self.accessory_diagonal
-        to_local[:3, 3] = -self.accessory_center / self.accessory_diagonal
-        from_base = np.eye(4)
-        from_base[:3, :3] *= self.region_diagonal
-        from_base[:3, 3] = self.region_center
-        return Pose.from_matrix(np.linalg.inv(from_base) @ matrix @ np.linalg.inv(to_local))
+        return Pose.from_matrix(np.linalg.inv(self._from_base()) @ matrix @ np.linalg.inv(self._to_local()))
 
 
 @dataclass

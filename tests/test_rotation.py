@@ -51,3 +51,14 @@ def test_pose_matrix_round_trip(rng):
     assert np.allclose(back.rotation, pose.rotation) and np.isclose(back.scale, 0.7)
     pts = rng.normal(size=(5, 3))
     assert np.allclose(pose.inverse_apply(pose.apply(pts)), pts)
+
+
+def test_frames_round_trip(rng):
+    from meshon.problem import Frames
+
+    frames = Frames(rng.normal(size=3), 0.3, rng.normal(size=3), 7.0)
+    rot = rotation_6d_to_matrix(torch.as_tensor(rng.normal(size=6))).numpy()
+    pose = Pose(rot, rng.normal(size=3), 1.7)
+    back = frames.matrix_to_pose(frames.pose_to_matrix(pose))
+    assert np.allclose(back.matrix(), pose.matrix())
+    assert frames.matrix_to_pose(np.eye(4)).scale > 0
