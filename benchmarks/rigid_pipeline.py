@@ -25,10 +25,7 @@ from omegaconf import OmegaConf
 from meshon.io.example import load_example
 from meshon.metrics import pose_metrics
 from meshon.problem import build_problem
-from meshon.rigid.finetune import Step3Config, rigid_finetune
-from meshon.rigid.initialize import InitConfig, initialize
-from meshon.rigid.tight_fit import Step1Config, tight_fit
-from meshon.rigid.trajectory import Step2Config, trajectory_solve
+from meshon.rigid.pipeline import fit_rigid
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -54,17 +51,9 @@ def run_once(folder: Path, cfg: dict) -> dict:
     example = load_example(folder)
     problem = build_problem(example, cfg["region"]["band_ratio"], cfg["region"]["min_mean_normal"])
     timings["load_and_build"] = time.perf_counter() - tic
-    stages = [
-        ("initialize", lambda pose: initialize(problem, InitConfig(**cfg["init"]), progress=False)),
-        ("step1", lambda pose: tight_fit(problem, pose, Step1Config(**cfg["step1"]), progress=False)),
-        ("step2", lambda pose: trajectory_solve(problem, pose, Step2Config(**cfg["step2"]), progress=False)),
-        ("step3", lambda pose: rigid_finetune(problem, pose, Step3Config(**cfg["step3"]), progress=False)),
-    ]
-    pose = None
-    for name, run in stages:
-        tic = time.perf_counter()
-        pose = run(pose).pose
-        timings[name] = time.perf_counter() - tic
+    results = fit_rigid(problem, cfg)
+    timings.update({name: seconds for name, (_, seconds) in results.items()})
+    pose = results["step3"][0].pose
     timings["total"] = sum(timings.values())
     metrics = pose_metrics(problem, pose)
     sizes = {"accessory_vertices": len(problem.accessory_vertices), "accessory_faces": len(problem.accessory_faces),

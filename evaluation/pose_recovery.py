@@ -25,10 +25,7 @@ from flows.compose import EXAMPLES, REPO
 from meshon.io.example import load_example
 from meshon.io.export import write_fitted_accessory
 from meshon.problem import build_problem
-from meshon.rigid.finetune import Step3Config, rigid_finetune
-from meshon.rigid.initialize import InitConfig, initialize
-from meshon.rigid.tight_fit import Step1Config, tight_fit
-from meshon.rigid.trajectory import Step2Config, trajectory_solve
+from meshon.rigid.pipeline import fit_rigid
 
 
 def perturbation(rng: np.random.Generator, center: np.ndarray, diagonal: float) -> np.ndarray:
@@ -47,10 +44,7 @@ def perturbation(rng: np.random.Generator, center: np.ndarray, diagonal: float) 
 def fit(folder: Path, cfg: dict) -> tuple[np.ndarray, object]:
     example = load_example(folder)
     problem = build_problem(example, **cfg["region"])
-    pose = initialize(problem, InitConfig(**cfg["init"]), progress=False).pose
-    pose = tight_fit(problem, pose, Step1Config(**cfg["step1"]), progress=False).pose
-    pose = trajectory_solve(problem, pose, Step2Config(**cfg["step2"]), progress=False).pose
-    pose = rigid_finetune(problem, pose, Step3Config(**cfg["step3"]), progress=False).pose
+    pose = fit_rigid(problem, cfg)["step3"][0].pose
     return problem.frames.pose_to_matrix(pose), example
 
 

@@ -24,5 +24,5 @@ def pose_metrics(problem: CompositionProblem, pose: Pose, test: IntersectionTest
         "region_gap_median": float(np.median(gaps)),
         "region_gap_p90": float(np.percentile(gaps, 90)),
         "accessory_gap_p10": float(np.percentile(acc_gaps, 10)),
-        "scale_unit": "base bounding-box diagonal",
+        "length_unit": "base bounding-box diagonal",
     }

@@ -1,15 +1,15 @@
-"""Step 3: rigid finetuning with the IPC barrier (paper Sec. 3.3).
+"""Step 3: rigid finetuning with a contact barrier (paper Sec. 3.3).
 
-Minimizes L = w_p L_p + w_b L_IPC from the intersection-free Step-2 pose, with
-L_IPC = sum_i b_h(d(R v_i, M_b)) over the accessory vertices and the whole base. With
-``barrier_sides: both`` the symmetric term over base vertices near the accessory is added, which
-a coarse base needs: its vertices can pierce a thin accessory whose own vertices stay far from
-every base face. The barrier cannot see a vertex that has already crossed, nor an edge-edge
-crossing, so accessory edges carry extra barrier points (``barrier_edge_spacing``), the
-barrier stiffness grows after a blocked step as in IPC's adaptive stiffness, and every Adam
-step is accepted only if the new pose is intersection-free by the exact test and keeps every
-accessory vertex at least ``min_separation`` from the base; otherwise the step is halved
-(backtracking) up to ``max_backtracks`` times, and skipped if none passes.
+Minimizes L = w_p L_p + kappa L_IPC from the intersection-free Step-2 pose. ``barrier: ipc``
+(default) is the full IPC barrier through ipctk (vertex-face both ways and edge-edge, see
+:mod:`meshon.contact.ipc_barrier`); ``barrier: paper`` is L_IPC = sum_i b_h(d(R v_i, M_b)) over
+the accessory vertices, optionally with points along accessory edges and the symmetric term over
+base vertices (``barrier_sides: both``). kappa starts where one contact balances the proximity
+pull and doubles after a blocked step (IPC's adaptive stiffness). Every Adam step is accepted
+only if the new pose is intersection-free by the exact test and keeps the accessory at least
+``min_separation`` from the base; otherwise it is halved up to ``max_backtracks`` times, then the
+plain gradient direction is tried, then the step is skipped. A last settle phase lets kappa decay
+geometrically (interior-point continuation) and keeps the tightest accepted pose.
 """
 
 import logging
@@ -43,7 +43,7 @@ class Step3Config:
     proximity_weight: float  # w_p (paper: 1)
     barrier_weight: float  # w_b (paper: 1)
     barrier: str  # "paper": b_h(d) on accessory vertices (options below); "ipc": full IPC barrier via ipctk
-    ipc_margin: float  # "ipc": base faces within this distance of the accessory's box enter the collision mesh
+    ipc_margin: float  # "ipc": base faces within this distance of the accessory enter the collision mesh
     barrier_sides: str  # "accessory" (paper: accessory vertices vs base faces) or "both" (+ base vertices vs accessory faces)
     barrier_edge_spacing: float  # accessory edges also carry barrier points this far apart, region units (0: vertices only)
     barrier_max_edge_points: int
@@ -53,7 +53,7 @@ class Step3Config:
     settle_stiffness: float  # kappa is multiplied by this over the settle phase
     stiffness_growth: float  # IPC's adaptive stiffness: kappa *= growth after a fully rejected step (1: fixed)
     max_stiffness: float  # cap of kappa
-    min_separation: float  # smallest accepted accessory-vertex-to-base distance, region units
+    min_separation: float  # smallest accepted accessory-base distance (all primitive pairs with "ipc"), region units
     max_backtracks: int
     max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
     seed: int
@@ -95,7 +95,7 @@ def _balancing_stiffness(distances: RigidDistances, params: PoseParameters, cfg:
 
 
 def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, progress: bool = True) -> StageResult:
-    """Run Step 3 from the intersection-free ``pose``; returns the lowest-loss accepted pose."""
+    """Run Step 3 from the intersection-free ``pose``; every returned or visited pose is exact-checked."""
     distances = RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
     barrier_distances = RigidDistances.build(problem, None, cfg.seed)
     test = IntersectionTest(problem)
