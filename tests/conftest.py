@@ -27,3 +27,14 @@ def problem_of(base: trimesh.Trimesh, accessory: trimesh.Trimesh, region: np.nda
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(7)
+
+
+def sheet(n: int = 40, size: float = 4.0) -> trimesh.Trimesh:
+    """An open, flat square sheet in the z = 0 plane (normals +z), n x n quads split in two."""
+    xs = np.linspace(-size / 2, size / 2, n + 1)
+    x, y = np.meshgrid(xs, xs, indexing="ij")
+    vertices = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    faces = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    return trimesh.Trimesh(vertices, faces, process=False)

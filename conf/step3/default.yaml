@@ -8,7 +8,7 @@ barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # paper: L = L_p + L_IPC
 barrier_weight: 1.0          # initial barrier stiffness kappa
 barrier: ipc                 # ipc: full IPC barrier (vertex-face both ways + edge-edge, ipctk) | paper: b_h(d) on accessory vertices
-ipc_margin: 0.02             # ipc: base faces this close to the accessory enter the collision mesh, region units
+ipc_margin: 0.02             # base faces this close to the accessory enter the collision mesh (barrier, ccd), region units
 barrier_sides: both          # accessory (paper: accessory vertices vs base) | both (+ base vertices vs accessory)
 barrier_edge_spacing: 0.005  # extra barrier points along accessory edges, region units; 0 = vertices only (paper)
 barrier_max_edge_points: 50000
@@ -18,7 +18,8 @@ settle_iterations: 50        # then: kappa decays geometrically so contacts clos
 settle_stiffness: 1.0e-5     # overall decay factor of kappa in the settle phase
 stiffness_growth: 2.0        # IPC adaptive stiffness: kappa *= 2 after a blocked step; 1 = fixed
 max_stiffness: 1.0e+6        # cap of kappa
-min_separation: 1.0e-4       # accepted poses keep the accessory this far from the base, region units
+min_separation: 1.0e-4       # accepted steps keep the accessory this far from the base (along the step with ccd), region units
+ccd: true                    # continuous collision check of every step (ipctk); false = end pose only
 max_backtracks: 8            # step halvings before a step is skipped
 max_points: null             # vertices per side in L_p; null = all
 seed: 0

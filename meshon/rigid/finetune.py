@@ -6,8 +6,9 @@ Minimizes L = w_p L_p + kappa L_IPC from the intersection-free Step-2 pose. ``ba
 the accessory vertices, optionally with points along accessory edges and the symmetric term over
 base vertices (``barrier_sides: both``). kappa starts where one contact balances the proximity
 pull and doubles after a blocked step (IPC's adaptive stiffness). Every Adam step is accepted
-only if the new pose is intersection-free by the exact test and keeps the accessory at least
-``min_separation`` from the base; otherwise it is halved up to ``max_backtracks`` times, then the
+only if the straight-line motion of the accessory vertices to the new pose is collision-free by
+continuous collision detection (``ccd``, :mod:`meshon.contact.ccd`) with a separation of at least
+``min_separation``, and the new pose passes the exact intersection test; otherwise it is halved up to ``max_backtracks`` times, then the
 plain gradient direction is tried, then the step is skipped. A last settle phase lets kappa decay
 geometrically (interior-point continuation) and keeps the tightest accepted pose.
 """
@@ -19,7 +20,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.contact.ccd import ContinuousCollision
+from meshon.contact.ipc_barrier import IPCBarrier, rigid_accessory_distance
 from meshon.geometry.intersection import IntersectionTest
 from meshon.losses.barrier import barrier
 from meshon.losses.proximity import proximity_loss
@@ -53,7 +55,8 @@ class Step3Config:
     settle_stiffness: float  # kappa is multiplied by this over the settle phase
     stiffness_growth: float  # IPC's adaptive stiffness: kappa *= growth after a fully rejected step (1: fixed)
     max_stiffness: float  # cap of kappa
-    min_separation: float  # smallest accepted accessory-base distance (all primitive pairs with "ipc"), region units
+    min_separation: float  # smallest accepted accessory-base distance along and at the end of a step, region units
+    ccd: bool  # continuous collision check of every step (straight-line vertex motion); false: end pose only
     max_backtracks: int
     max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
     seed: int
@@ -116,6 +119,8 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
     if cfg.adaptive_stiffness:
         kappa = max(kappa, _balancing_stiffness(distances, params, cfg))
     ipc = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin) if cfg.barrier == "ipc" else None
+    ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation) if cfg.ccd else None
+    current = [pose]  # the last accepted pose: every step starts there
     all_local = torch.as_tensor(problem.accessory_vertices)
 
     def contact_potential() -> torch.Tensor:
@@ -137,6 +142,11 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
 
     def accept(candidate: Pose) -> bool:
         world = candidate.apply(problem.accessory_vertices)
+        if ccd is not None:
+            start = current[0]
+            path_free = ccd.step_is_free(start.apply(problem.accessory_vertices), world, problem.accessory_faces,
+                                         lambda p: rigid_accessory_distance(problem, start, p))
+            return path_free and not test.intersects(candidate)
         if ipc is not None:
             separation = ipc.min_distance(world, candidate)  # all primitive pairs, edge-edge included
         else:
@@ -172,6 +182,8 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
             if alpha == 0.0:
                 rejected += 1
                 kappa = min(kappa * cfg.stiffness_growth, cfg.max_stiffness)
+            else:
+                current[0] = params.pose()
             history["step"].append(alpha)
         with torch.no_grad():
             loss, l_p, _ = objective()
@@ -184,6 +196,7 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
         # interior-point continuation: from the best pose, let kappa decay so contacts close in;
         # every iterate is still exact-checked, and the tightest (lowest L_p) one is kept
         params.load(best[2])
+        current[0] = best[2]
         optimizer.state.clear()
         start, decay = kappa, cfg.settle_stiffness ** (1.0 / cfg.settle_iterations)
         settled = descend(cfg.settle_iterations, lambda it, k: min(k, start * decay ** (it + 1)), "step3 settle")

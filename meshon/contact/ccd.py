@@ -1,0 +1,73 @@
+"""Continuous collision detection of accessory updates against the base, through ipctk.
+
+An optimizer update moves every accessory vertex along the straight line from its current to
+its new position (the IPC convention). The update is accepted only if no accessory primitive
+comes closer than ``min_distance`` to a base primitive anywhere along that motion (vertex-face
+both ways and edge-edge; Tight-Inclusion CCD, conservative). This catches a step that jumps
+through a thin surface and lands intersection-free on its other side, which a test of the end
+pose alone cannot see.
+"""
+
+import ipctk
+import numpy as np
+
+from meshon.contact.collision_mesh import DistanceToAccessory, LocalCollisionMesh
+from meshon.problem import CompositionProblem
+
+
+class ContinuousCollision:
+    """Step bound and step test for straight-line accessory motions (base static)."""
+
+    def __init__(self, problem: CompositionProblem, reach: float, min_distance: float) -> None:
+        self.local = LocalCollisionMesh(problem, reach)
+        self.min_distance = min_distance  # region units
+        self._separation: tuple[np.ndarray, float] | None = None
+
+    def _cover(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> None:
+        """Make sure the collision mesh holds every base face the motion start -> end can touch."""
+        local = self.local
+        if max(local.displacement(start), local.displacement(end)) <= local.built_reach:
+            return
+        step = float(np.linalg.norm(end - start, axis=1).max())
+        local.build(start, faces, distance, reach=max(local.reach, 2.0 * step))
+        self._separation = None
+
+    def separation(self, world: np.ndarray) -> float:
+        """Smallest accessory-base primitive distance at ``world``, if below ``min_distance`` (else min_distance)."""
+        if self._separation is not None and np.array_equal(self._separation[0], world):
+            return self._separation[1]
+        local = self.local
+        vertices = local.vertices(world)
+        candidates = ipctk.Candidates()  # the (tight) broad phase of this pose, not the build's inflated one
+        candidates.build(local.mesh, vertices, self.min_distance)
+        collisions = ipctk.NormalCollisions()
+        collisions.build(candidates, local.mesh, vertices, self.min_distance)
+        value = self.min_distance
+        if len(collisions):
+            value = min(value, float(np.sqrt(collisions.compute_minimum_distance(local.mesh, vertices))))
+        self._separation = (world.copy(), value)
+        return value
+
+    def _required_distance(self, start: np.ndarray) -> float:
+        """``min_distance``, or half the start's separation when the start is already closer than that."""
+        return min(self.min_distance, 0.5 * self.separation(start))
+
+    def stepsize(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> float:
+        """Largest t in [0, 1] such that start + t (end - start) (Va, 3) stays collision-free."""
+        self._cover(start, end, faces, distance)
+        local = self.local
+        return float(ipctk.compute_collision_free_stepsize(
+            local.mesh, local.vertices(start), local.vertices(end), min_distance=self._required_distance(start)
+        ))
+
+    def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> bool:
+        """Whether the straight-line motion start -> end (Va, 3) keeps the accessory off the base."""
+        self._cover(start, end, faces, distance)
+        local = self.local
+        v0, v1 = local.vertices(start), local.vertices(end)
+        if ipctk.is_step_collision_free(local.mesh, v0, v1, min_distance=self.min_distance):
+            return True
+        required = self._required_distance(start)  # a start closer than min_distance may still move away
+        return required < self.min_distance and ipctk.is_step_collision_free(
+            local.mesh, v0, v1, min_distance=required
+        )
