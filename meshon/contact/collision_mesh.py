@@ -56,6 +56,7 @@ class LocalCollisionMesh:
         self.base_points = problem.base_vertices[ids]  # (Nb, 3)
         self.n_base = len(ids)
         all_faces = np.vstack([local_faces.reshape(-1, 3), faces + self.n_base]).astype(np.int32)
+        all_faces = all_faces[_proper(all_faces)]  # a face with a repeated index has no edges of its own
         edges = igl.edges(all_faces.astype(np.int64)).astype(np.int32)
         rest = np.vstack([self.base_points, world])
         self.mesh = ipctk.CollisionMesh(rest, edges, all_faces)
@@ -72,3 +73,8 @@ class LocalCollisionMesh:
     def vertices(self, world: np.ndarray) -> np.ndarray:
         """All collision-mesh vertices (Nb + Va, 3), Fortran order, for accessory positions ``world``."""
         return np.asfortranarray(np.vstack([self.base_points, world]))
+
+
+def _proper(faces: np.ndarray) -> np.ndarray:
+    """Mask (F,) of faces with three distinct vertex indices."""
+    return (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])

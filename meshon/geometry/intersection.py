@@ -5,19 +5,35 @@ coplanar overlaps, a measure-zero case). We test every accessory edge against th
 every base edge near the accessory against the accessory BVH (segment/ray queries), so
 edge-edge crossings with no vertex inside are caught. With no crossing, each accessory
 component lies wholly inside or outside the base, decided by the generalized winding number of
-one of its vertices (robust on open bases: inside means winding number > 0.5). Self-intersections
-of either mesh are never counted: only accessory-versus-base pairs are tested.
+one of its vertices (robust on open bases: inside means winding number > 0.5; values near 0.5,
+e.g. just behind an open sheet, are recomputed exactly). Symmetrically, a base component wholly
+inside a *closed* accessory component (whose winding number is exactly 0 or 1) is an intersection;
+open accessory shells (a hat) enclose no volume and are not tested this way. Touching (distance
+0 between any two primitives, float64 round-off) counts as intersecting, as in IPC.
+Self-intersections of either mesh are never counted: only accessory-versus-base pairs are tested;
+they are reported separately (``base_self_intersecting``, ``accessory_self_intersecting``).
+
+Penetration statistics (all lengths relative to the base bounding-box diagonal):
+``intersecting_faces`` accessory faces that cross the base surface or have a vertex inside it;
+``max_penetration`` the largest distance to the base surface of an accessory vertex inside it;
+``min_distance`` the smallest distance between an accessory and a base primitive (vertex-face
+both ways and edge-edge), 0 when they cross.
 """
 
 from dataclasses import dataclass
 
 import igl
+import ipctk
 import numpy as np
 
+from meshon.contact.collision_mesh import LocalCollisionMesh
+from meshon.geometry.topology import closed_components, vertex_components, welded
 from meshon.problem import CompositionProblem
 from meshon.rigid.pose import Pose
 
 WINDING_INSIDE = 0.5  # generalized winding number above which a point is inside the base
+WINDING_AMBIGUOUS = 0.05  # fast winding numbers this close to WINDING_INSIDE are recomputed exactly
+TOUCHING = 1e-12  # primitive distances at or below this (relative to the base diagonal) are contacts
 
 
 @dataclass(frozen=True)
@@ -28,8 +44,12 @@ class Certificate:
     intersecting_faces: int  # accessory faces that cross the base surface or have a vertex inside it
     crossing_edges: int  # accessory edges crossing base triangles + base edges crossing accessory triangles
     inside_vertices: int  # accessory vertices with winding number > 0.5 w.r.t. the base
+    base_components_inside: int  # base components wholly inside a closed accessory component
+    touching: bool  # some accessory and base primitives at distance 0
     max_penetration: float  # largest base-surface distance of an inside accessory vertex / base diagonal
-    min_distance: float  # smallest accessory-vertex-to-base distance / base diagonal
+    min_distance: float  # smallest accessory-base primitive distance / base diagonal (0 when crossing)
+    base_self_intersecting: bool  # reported, never counted above
+    accessory_self_intersecting: bool  # reported, never counted above
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -44,14 +64,45 @@ class IntersectionTest:
         self._winding.init(np.ascontiguousarray(problem.base_vertices), np.ascontiguousarray(problem.base_faces))
         _, first = np.unique(problem.accessory_components, return_index=True)
         self._representatives = first  # one vertex per accessory component
+        _, base_first = np.unique(vertex_components(len(problem.base_vertices), problem.base_faces), return_index=True)
+        self._base_representatives = base_first  # one vertex per base component
+        closed = closed_components(problem.accessory_faces, problem.accessory_components)
+        self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
+        self._accessory_winding = None
+        if len(self._closed_faces):
+            self._accessory_winding = igl.FastWindingNumberBVH()
+            self._accessory_winding.init(np.ascontiguousarray(problem.accessory_vertices),
+                                         np.ascontiguousarray(self._closed_faces))
+        self._self_intersecting: tuple[bool, bool] | None = None
         b0 = problem.base_vertices[problem.base_edges[:, 0]]
         b1 = problem.base_vertices[problem.base_edges[:, 1]]
         self._base_edge_mid = (0.5 * (b0 + b1)).astype(np.float32)  # (Eb, 3) box centres
         self._base_edge_half = (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32)  # (Eb, 3) half extents, padded
 
-    def winding_numbers(self, points: np.ndarray) -> np.ndarray:
-        """Generalized winding number (N,) of base-frame points w.r.t. the base."""
-        return self._winding.winding_number(np.ascontiguousarray(points, dtype=np.float64))
+    def winding_numbers(self, points: np.ndarray, exact_near_threshold: bool = False) -> np.ndarray:
+        """Generalized winding number (N,) of base-frame points w.r.t. the base.
+
+        The fast (hierarchical) approximation; with ``exact_near_threshold`` the values within
+        WINDING_AMBIGUOUS of the inside threshold are recomputed exactly (O(F) per point).
+        """
+        points = np.ascontiguousarray(points, dtype=np.float64)
+        w = self._winding.winding_number(points)
+        if exact_near_threshold:
+            near = np.flatnonzero(np.abs(w - WINDING_INSIDE) < WINDING_AMBIGUOUS)
+            if len(near):
+                w[near] = igl.winding_number(self.problem.base_vertices, self.problem.base_faces, points[near])
+        return w
+
+    def _components_inside(self, world: np.ndarray) -> np.ndarray:
+        """Whether each accessory component (by its representative vertex) is inside the base."""
+        return self.winding_numbers(world[self._representatives], exact_near_threshold=True) > WINDING_INSIDE
+
+    def _base_components_inside(self, pose: Pose) -> int:
+        """Number of base components whose representative lies inside a closed accessory component."""
+        if self._accessory_winding is None:
+            return 0
+        local = np.ascontiguousarray(pose.inverse_apply(self.problem.base_vertices[self._base_representatives]))
+        return int((self._accessory_winding.winding_number(local) > WINDING_INSIDE).sum())
 
     def _accessory_edges_crossing(self, world: np.ndarray) -> np.ndarray:
         e = self.problem.accessory_edges
@@ -78,7 +129,7 @@ class IntersectionTest:
         _, p0, p1 = self._base_edges_crossing(pose, world)
         if self.problem.accessory_bvh.segments_hit(p0, p1).any():
             return True
-        return bool((self.winding_numbers(world[self._representatives]) > WINDING_INSIDE).any())
+        return bool(self._components_inside(world).any() or self._base_components_inside(pose) > 0)
 
     def certify(self, pose: Pose) -> Certificate:
         """Full penetration statistics (slower than :meth:`intersects`; used for reports)."""
@@ -91,7 +142,11 @@ class IntersectionTest:
         )
         hit_faces = np.unique(hit_faces[hit_faces >= 0])
         base_cross = problem.accessory_bvh.segments_hit(p0, p1)
-        inside = self.winding_numbers(world) > WINDING_INSIDE
+        crossing_edges = int(acc_cross.sum() + base_cross.sum())
+        if crossing_edges:
+            inside = self.winding_numbers(world) > WINDING_INSIDE  # per vertex: the counts below
+        else:  # no crossing: each component is wholly inside or outside, decided exactly near 0.5
+            inside = self._components_inside(world)[_component_index(problem.accessory_components)]
         distances = problem.base_bvh.distance(world)
         faces = problem.accessory_faces
         n = len(problem.accessory_vertices)
@@ -100,16 +155,65 @@ class IntersectionTest:
         face_bad = np.isin(_edge_keys(face_edges.reshape(-1, 2), n), crossing_keys).reshape(-1, 3).any(axis=1)
         face_bad[hit_faces] = True
         face_bad |= inside[faces].any(axis=1)
-        crossing_edges = int(acc_cross.sum() + base_cross.sum())
+        base_inside = self._base_components_inside(pose)
         diag = problem.base_diagonal
+        separation = 0.0 if crossing_edges else self.min_primitive_distance(pose, world, float(distances.min()))
+        touching = bool(crossing_edges == 0 and separation <= TOUCHING * diag)
+        base_self, accessory_self = self.self_intersections()
         return Certificate(
-            intersection_free=bool(crossing_edges == 0 and not inside.any()),
+            intersection_free=bool(crossing_edges == 0 and not inside.any() and base_inside == 0 and not touching),
             intersecting_faces=int(face_bad.sum()),
             crossing_edges=crossing_edges,
             inside_vertices=int(inside.sum()),
+            base_components_inside=base_inside,
+            touching=touching,
             max_penetration=float(distances[inside].max() / diag) if inside.any() else 0.0,
-            min_distance=float(distances.min() / diag),
+            min_distance=separation / diag,
+            base_self_intersecting=base_self,
+            accessory_self_intersecting=accessory_self,
         )
+
+    def min_primitive_distance(self, pose: Pose, world: np.ndarray, upper: float) -> float:
+        """Smallest accessory-base distance over vertex-face (both ways) and edge-edge pairs (region units).
+
+        ``upper`` is a known upper bound (the nearest accessory vertex); only base faces within it
+        of the accessory are examined.
+        """
+        if upper <= 0.0:
+            return 0.0
+        local = LocalCollisionMesh(self.problem, reach=upper)
+        local.build(world, self.problem.accessory_faces,
+                    lambda p: self.problem.accessory_bvh.distance(pose.inverse_apply(p)) * pose.scale)
+        vertices = local.vertices(world)
+        collisions = ipctk.NormalCollisions()
+        collisions.build(local.candidates, local.mesh, vertices, upper * (1.0 + 1e-9))
+        if len(collisions) == 0:
+            return upper
+        return min(upper, float(np.sqrt(max(collisions.compute_minimum_distance(local.mesh, vertices), 0.0))))
+
+    def self_intersections(self) -> tuple[bool, bool]:
+        """Whether the base and the accessory intersect themselves (after welding coincident vertices)."""
+        if self._self_intersecting is None:
+            problem = self.problem
+            self._self_intersecting = (
+                _self_intersecting(problem.base_vertices, problem.base_faces),
+                _self_intersecting(problem.accessory_vertices, problem.accessory_faces),
+            )
+        return self._self_intersecting
+
+
+def _component_index(labels: np.ndarray) -> np.ndarray:
+    """Position (V,) of each vertex's component label among the sorted unique labels."""
+    return np.unique(labels, return_inverse=True)[1].reshape(-1)
+
+
+def _self_intersecting(vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Whether a triangle mesh crosses itself (ipctk; faces sharing a welded vertex are adjacent)."""
+    v, f = welded(vertices, faces)
+    if len(f) == 0:
+        return False
+    mesh = ipctk.CollisionMesh(v, igl.edges(f).astype(np.int32), f.astype(np.int32))
+    return bool(ipctk.has_intersections(mesh, np.asfortranarray(v)))
 
 
 def _edge_keys(edges: np.ndarray, n_vertices: int) -> np.ndarray:

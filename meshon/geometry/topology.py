@@ -22,3 +22,24 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted (unnormalized) face normals (F, 3): the cross product of two edges."""
     v0, v1, v2 = (vertices[faces[:, k]] for k in range(3))
     return np.cross(v1 - v0, v2 - v0)
+
+
+def closed_components(faces: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Whether each component (indexed by label) is closed: every edge shared by exactly two faces."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    closed = np.ones(labels.max() + 1 if len(labels) else 0, bool)
+    closed[labels[unique[counts != 2, 0]]] = False
+    has_faces = np.zeros_like(closed)
+    has_faces[labels[faces[:, 0]]] = True
+    return closed & has_faces
+
+
+def welded(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices merged when closer than ``tolerance`` x the bbox diagonal, and the non-degenerate faces on them."""
+    diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) if len(vertices) else 0.0
+    keys = np.round(vertices / max(tolerance * diagonal, 1e-300))
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    f = inverse.reshape(-1)[faces]
+    keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    return vertices[first], f[keep]
