@@ -7,7 +7,7 @@ STAMP := $(VENV)/.meshon-installed
 TORCH := torch==2.13.0
 DEB_PACKAGES := libusb-1.0-0 libgl1 libgomp1   # shared libraries the Open3D wheel links against
 
-.PHONY: help setup system-deps demo test test-all lint check-examples bench clean
+.PHONY: help setup system-deps demo test test-all lint check-examples check-scenarios bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -42,6 +42,9 @@ lint: $(STAMP)
 
 check-examples: $(STAMP)  ## run every built-in example and check it independently (ipctk, libigl)
 	$(BIN)/python -m evaluation.check_examples
+
+check-scenarios: $(STAMP)  ## hard cases built in code (snug ring, self-intersecting base, open sheet, mm, 428k faces)
+	$(BIN)/python -m evaluation.scenarios
 
 bench: $(STAMP)  ## speed benchmark of initialization + Steps 1-3 (results in docs/benchmarks/)
 	$(BIN)/python benchmarks/rigid_pipeline.py

@@ -38,8 +38,9 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
             "stages": {name: r["matrix"] for name, r in records.items()},
         },
     )
-    overall_keys = ("intersection_free", "intersecting_faces", "max_penetration", "region_gap_median",
-                    "region_gap_p90", "accessory_gap_p10", "min_distance", "crossing_edges", "inside_vertices")
+    overall_keys = ("intersection_free", "intersecting_faces", "max_penetration", "min_distance", "crossing_edges",
+                    "inside_vertices", "base_components_inside", "touching", "base_self_intersecting",
+                    "accessory_self_intersecting", "region_gap_median", "region_gap_p90", "accessory_gap_p10")
     metrics = {
         "overall": {
             **{k: final["metrics"][k] for k in overall_keys},

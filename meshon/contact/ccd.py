@@ -19,6 +19,9 @@ class ContinuousCollision:
     """Step bound and step test for straight-line accessory motions (base static)."""
 
     def __init__(self, problem: CompositionProblem, reach: float, min_distance: float) -> None:
+        # a start closer than min_distance is expected (we then retry with half its separation);
+        # ipctk would log a warning for every such try
+        ipctk.set_logger_level(ipctk.LoggerLevel.error)
         self.local = LocalCollisionMesh(problem, reach)
         self.min_distance = min_distance  # region units
         self._separation: tuple[np.ndarray, float] | None = None

@@ -1,0 +1,24 @@
+"""Hard cases end to end (rigid stages, short schedules), checked with ipctk and libigl only."""
+
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from evaluation.scenarios import run_scenario, write_scenario
+from tests.conftest import REPO
+
+SHORT = ["progress=false", "init.search_iterations=10", "step1.iterations=100", "step2.n_candidates=30",
+         "step3.iterations=100", "step3.settle_iterations=20"]
+
+
+@pytest.fixture(scope="module")
+def cfg() -> dict:
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return OmegaConf.to_container(compose("compose", overrides=SHORT), resolve=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ring_snug_finger", "open_hat_shell", "object_on_open_sheet", "millimetres"])
+def test_scenario_ends_intersection_free(name, cfg, tmp_path):
+    row = run_scenario(write_scenario(name, tmp_path / name), cfg)
+    assert not row["intersecting"] and row["inside_vertices"] == 0, row
