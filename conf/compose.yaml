@@ -5,6 +5,7 @@ defaults:
   - step1: default
   - step2: default
   - step3: default
+  - step4: default
   - _self_
 
 example: null            # name of a built-in example in data/examples/

@@ -1,4 +1,4 @@
-"""The composition flow: initialize -> Step 1 -> Step 2 -> Step 3, each a cached Prefect task.
+"""The composition flow: initialize -> Step 1 -> Step 2 -> Step 3 -> Step 4, each a cached Prefect task.
 
     python -m flows.compose example=hat_head_makehuman
     python -m flows.compose example_dir=/path/to/folder output_dir=out step1.iterations=200
@@ -20,6 +20,7 @@ from tasks.stage import record_is_complete
 from tasks.step1_tight_fit import step1_tight_fit
 from tasks.step2_trajectory import step2_trajectory
 from tasks.step3_rigid_finetune import step3_rigid_finetune
+from tasks.step4_elastic import step4_elastic
 
 log = logging.getLogger("meshon.flows")
 
@@ -32,6 +33,7 @@ STAGES = (
     ("step1", step1_tight_fit),
     ("step2", step2_trajectory),
     ("step3", step3_rigid_finetune),
+    ("step4", step4_elastic),
 )
 
 

@@ -7,7 +7,7 @@ diagonal, so that the paper's initial scale s* = 2 diag(region) / diag(accessory
 Reported metrics are instead relative to the base's bounding-box diagonal (see metrics.json).
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -39,6 +39,10 @@ class Frames:
         m[:3, :3] *= self.region_diagonal
         m[:3, 3] = self.region_center
         return m
+
+    def base_to_file(self, points: np.ndarray) -> np.ndarray:
+        """Base-frame points (N, 3) -> base file coordinates (N, 3)."""
+        return points * self.region_diagonal + self.region_center
 
     def pose_to_matrix(self, pose: Pose) -> np.ndarray:
         """4x4 similarity from accessory file coordinates to base file coordinates."""
@@ -134,3 +138,14 @@ def build_problem(
         accessory_edges=unique_edges(acc.faces),
         accessory_components=vertex_components(len(acc_vertices), acc.faces),
     )
+
+
+def deformed_problem(problem: CompositionProblem, vertices: np.ndarray, threads: int = 0) -> CompositionProblem:
+    """The same problem with the accessory replaced by a deformed copy given in the *base* frame.
+
+    Same faces, edges and components; pose it with :meth:`Pose.identity` (its local frame is the
+    base frame), so every pose-based query (certificate, metrics) works unchanged on it.
+    """
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    return replace(problem, accessory_vertices=vertices,
+                   accessory_bvh=TriangleBVH(vertices, problem.accessory_faces, threads))

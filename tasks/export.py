@@ -29,11 +29,16 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     shutil.copyfile(Path(final["dir"]) / f"fitted_accessory{suffix}", fitted)
     matrix = np.asarray(final["matrix"])
     acc = loaded.accessory
-    write_composition(loaded.base, acc.vertices @ matrix[:3, :3].T + matrix[:3, 3], acc.faces, out / "composition.ply")
+    if final.get("vertices"):  # a deformed accessory (Step 4)
+        fitted_vertices = np.load(final["vertices"])
+    else:
+        fitted_vertices = acc.vertices @ matrix[:3, :3].T + matrix[:3, 3]
+    write_composition(loaded.base, fitted_vertices, acc.faces, out / "composition.ply")
     write_json(
         out / "transform.json",
         {
             "convention": "4x4 similarity, column vectors: x_base = M @ [x_accessory, 1] in the files' own units",
+            "deformed": bool(final.get("vertices")),  # true: Step 4 moved vertices beyond M (see fitted_accessory)
             "matrix": final["matrix"],
             "stages": {name: r["matrix"] for name, r in records.items()},
         },

@@ -67,10 +67,15 @@ def run_stage(
 ) -> dict:
     """Run one stage, write its artifacts atomically and return its (JSON) record.
 
-    ``solve(problem, start_pose_or_None) -> StageResult`` is the meshon stage function.
+    ``solve(problem, start_pose_or_None) -> StageResult`` is the meshon stage function. A result
+    with ``vertices`` (a deformed accessory, Step 4) is written and measured as that shape.
     """
-    from meshon.io.export import write_fitted_accessory
+    import numpy as np
+
+    from meshon.io.atomic import atomic_write
+    from meshon.io.export import write_deformed_accessory, write_fitted_accessory
     from meshon.metrics import pose_metrics
+    from meshon.problem import deformed_problem
     from meshon.rigid.pose import Pose
 
     key = stage_key(stage, example, upstream, cfg)
@@ -81,9 +86,18 @@ def run_stage(
     result = solve(problem, start)
     seconds = time.perf_counter() - tic
     matrix = problem.frames.pose_to_matrix(result.pose)
-    metrics = pose_metrics(problem, result.pose)
     accessory = loaded.accessory
-    write_fitted_accessory(accessory, matrix, out / f"fitted_accessory{accessory.path.suffix.lower()}")
+    fitted = out / f"fitted_accessory{accessory.path.suffix.lower()}"
+    vertices_file = None
+    if result.vertices is None:
+        metrics = pose_metrics(problem, result.pose)
+        write_fitted_accessory(accessory, matrix, fitted)
+    else:
+        metrics = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())
+        file_vertices = problem.frames.base_to_file(result.vertices)  # (Va, 3) base file units
+        write_deformed_accessory(accessory, file_vertices, fitted)
+        vertices_file = out / "vertices.npy"
+        atomic_write(vertices_file, lambda p: np.save(p, file_vertices))
     write_json(out / "history.json", result.history)
     write_json(out / "config.json", cfg)
     record = {
@@ -92,6 +106,7 @@ def run_stage(
         "dir": str(out),
         "pose": result.pose.to_dict(),
         "matrix": matrix.tolist(),
+        "vertices": str(vertices_file) if vertices_file else None,  # deformed accessory, base file units
         "metrics": {**metrics, **{k: v for k, v in result.info.items() if isinstance(v, int | float | str | bool)}},
         "info": result.info,
         "seconds": seconds,

@@ -21,6 +21,7 @@ FAST = [
     "step2.n_candidates=20",
     "step2.timesteps=8",
     "step3.iterations=40",
+    "step4.iterations=30",
     "progress=false",
 ]
 
@@ -29,6 +30,9 @@ FAST = [
 def prefect_server():
     with prefect_test_harness(server_startup_timeout=120):
         yield
+
+
+ALL = ("initialize", "step1_tight_fit", "step2_trajectory", "step3_rigid_finetune", "step4_elastic")
 
 
 def config(tmp_path: Path, *overrides: str) -> dict:
@@ -48,7 +52,7 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     metrics = run_compose(example, config(tmp_path), out1)
     for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json"):
         assert (out1 / name).is_file(), name
-    for stage in ("initialize", "step1_tight_fit", "step2_trajectory", "step3_rigid_finetune"):
+    for stage in ALL:
         assert (out1 / "stages" / stage / "record.json").is_file()
         assert (out1 / "stages" / stage / "history.json").is_file()
     assert not any(stage_cached(out1).values())
@@ -60,7 +64,7 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     assert not ipc_intersects(base.vertices, base.faces, fitted.vertices, fitted.faces)
     assert not vertices_inside(base.vertices, base.faces, fitted.vertices).any()
     transform = json.loads((out1 / "transform.json").read_text())
-    assert set(transform["stages"]) == {"initialize", "step1_tight_fit", "step2_trajectory", "step3_rigid_finetune"}
+    assert set(transform["stages"]) == set(ALL) and transform["deformed"] is True
 
     out2 = tmp_path / "run2"
     run_compose(example, config(tmp_path), out2)
@@ -74,7 +78,18 @@ def test_compose_writes_outputs_and_caches(tmp_path):
         "step1_tight_fit": True,
         "step2_trajectory": True,
         "step3_rigid_finetune": False,
+        "step4_elastic": False,  # downstream of a changed stage
     }
+
+    out5 = tmp_path / "run5"
+    run_compose(example, config(tmp_path, "step4.iterations=10"), out5)
+    assert [name for name, hit in stage_cached(out5).items() if not hit] == ["step4_elastic"]
+
+    # step4.enabled=false: the rigid Step-3 shape is the output
+    out6 = tmp_path / "run6"
+    metrics6 = run_compose(example, config(tmp_path, "step4.enabled=false"), out6)
+    assert json.loads((out6 / "transform.json").read_text())["deformed"] is False
+    assert metrics6["overall"]["intersection_free"] is True
 
     # artifacts deleted behind the cache's back are recomputed, not returned stale
     shutil.rmtree(tmp_path / "store" / "stages" / "step3_rigid_finetune")

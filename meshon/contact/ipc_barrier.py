@@ -14,7 +14,7 @@ import ipctk
 import numpy as np
 import torch
 
-from meshon.contact.collision_mesh import LocalCollisionMesh
+from meshon.contact.collision_mesh import DistanceToAccessory, LocalCollisionMesh
 from meshon.problem import CompositionProblem
 from meshon.rigid.pose import Pose
 
@@ -30,12 +30,12 @@ class IPCBarrier:
         self.local = LocalCollisionMesh(problem, margin)
         self._last: tuple | None = None
 
-    def _collisions(self, world: np.ndarray, pose: Pose) -> tuple[np.ndarray, "ipctk.NormalCollisions"]:
+    def _collisions(self, world: np.ndarray, distance: DistanceToAccessory) -> tuple[np.ndarray, "ipctk.NormalCollisions"]:
         # a pair closer than h now was closer than margin when built while no accessory vertex has
         # moved more than margin - h since; rebuild otherwise
         local = self.local
         if local.displacement(world) > self.margin - self.h:
-            local.build(world, self.problem.accessory_faces, lambda p: rigid_accessory_distance(self.problem, pose, p))
+            local.build(world, self.problem.accessory_faces, distance)
             self._last = None
         if self._last is not None and np.array_equal(self._last[0], world):
             return self._last[1], self._last[2]  # the pose an accept test just built (Step 3 re-evaluates it)
@@ -45,31 +45,35 @@ class IPCBarrier:
         self._last = (world.copy(), vertices, collisions)
         return vertices, collisions
 
-    def min_distance(self, world: np.ndarray, pose: Pose) -> float:
+    def min_distance(self, world: np.ndarray, distance: DistanceToAccessory) -> float:
         """Smallest accessory-base primitive distance if below h (vertex-face and edge-edge), else h."""
-        vertices, collisions = self._collisions(world, pose)
+        vertices, collisions = self._collisions(world, distance)
         if len(collisions) == 0:
             return self.h
         return float(np.sqrt(collisions.compute_minimum_distance(self.local.mesh, vertices)))
 
-    def value_and_gradient(self, world: np.ndarray, pose: Pose) -> tuple[float, np.ndarray]:
-        """Barrier (float) and its gradient (Na, 3) at posed accessory vertices ``world`` (Na, 3)."""
-        vertices, collisions = self._collisions(world, pose)
+    def value_and_gradient(self, world: np.ndarray, distance: DistanceToAccessory) -> tuple[float, np.ndarray]:
+        """Barrier (float) and its gradient (Na, 3) at accessory vertices ``world`` (Na, 3).
+
+        ``distance`` gives base-frame points' distances to the accessory at ``world`` (used when
+        the local collision mesh is rebuilt).
+        """
+        vertices, collisions = self._collisions(world, distance)
         if len(collisions) == 0:
             return 0.0, np.zeros_like(world)
         value = float(self.potential(collisions, self.local.mesh, vertices))
         grad = np.asarray(self.potential.gradient(collisions, self.local.mesh, vertices)).reshape(-1, 3)
         return value, grad[self.local.n_base :]
 
-    def __call__(self, world: torch.Tensor, pose: Pose) -> torch.Tensor:
-        """Differentiable barrier of posed accessory vertices (Na, 3) at ``pose``."""
-        return _BarrierFunction.apply(world, self, pose)
+    def __call__(self, world: torch.Tensor, distance: DistanceToAccessory) -> torch.Tensor:
+        """Differentiable barrier of accessory vertices (Na, 3)."""
+        return _BarrierFunction.apply(world, self, distance)
 
 
 class _BarrierFunction(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, world: torch.Tensor, barrier: IPCBarrier, pose: Pose) -> torch.Tensor:  # noqa: D102
-        value, grad = barrier.value_and_gradient(world.detach().numpy(), pose)
+    def forward(ctx, world: torch.Tensor, barrier: IPCBarrier, distance: DistanceToAccessory) -> torch.Tensor:  # noqa: D102
+        value, grad = barrier.value_and_gradient(world.detach().numpy(), distance)
         ctx.save_for_backward(torch.as_tensor(grad, dtype=world.dtype))
         return torch.tensor(value, dtype=world.dtype)
 

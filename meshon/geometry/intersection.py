@@ -58,14 +58,23 @@ class Certificate:
 class IntersectionTest:
     """Reusable exact intersection queries for one problem (base BVH and winding numbers built once)."""
 
-    def __init__(self, problem: CompositionProblem) -> None:
+    def __init__(self, problem: CompositionProblem, base_from: "IntersectionTest | None" = None) -> None:
         self.problem = problem
-        self._winding = igl.FastWindingNumberBVH()
-        self._winding.init(np.ascontiguousarray(problem.base_vertices), np.ascontiguousarray(problem.base_faces))
+        if base_from is not None:  # same base: reuse its structures (a deformed accessory, Step 4)
+            self._winding = base_from._winding
+            self._base_representatives = base_from._base_representatives
+            self._base_edge_mid, self._base_edge_half = base_from._base_edge_mid, base_from._base_edge_half
+        else:
+            self._winding = igl.FastWindingNumberBVH()
+            self._winding.init(np.ascontiguousarray(problem.base_vertices), np.ascontiguousarray(problem.base_faces))
+            labels = vertex_components(len(problem.base_vertices), problem.base_faces)
+            self._base_representatives = np.unique(labels, return_index=True)[1]  # one vertex per base component
+            b0 = problem.base_vertices[problem.base_edges[:, 0]]
+            b1 = problem.base_vertices[problem.base_edges[:, 1]]
+            self._base_edge_mid = (0.5 * (b0 + b1)).astype(np.float32)  # (Eb, 3) box centres
+            self._base_edge_half = (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32)  # (Eb, 3) half extents, padded
         _, first = np.unique(problem.accessory_components, return_index=True)
         self._representatives = first  # one vertex per accessory component
-        _, base_first = np.unique(vertex_components(len(problem.base_vertices), problem.base_faces), return_index=True)
-        self._base_representatives = base_first  # one vertex per base component
         closed = closed_components(problem.accessory_faces, problem.accessory_components)
         self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
         self._accessory_winding = None
@@ -74,10 +83,6 @@ class IntersectionTest:
             self._accessory_winding.init(np.ascontiguousarray(problem.accessory_vertices),
                                          np.ascontiguousarray(self._closed_faces))
         self._self_intersecting: tuple[bool, bool] | None = None
-        b0 = problem.base_vertices[problem.base_edges[:, 0]]
-        b1 = problem.base_vertices[problem.base_edges[:, 1]]
-        self._base_edge_mid = (0.5 * (b0 + b1)).astype(np.float32)  # (Eb, 3) box centres
-        self._base_edge_half = (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32)  # (Eb, 3) half extents, padded
 
     def winding_numbers(self, points: np.ndarray, exact_near_threshold: bool = False) -> np.ndarray:
         """Generalized winding number (N,) of base-frame points w.r.t. the base.

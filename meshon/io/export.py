@@ -2,7 +2,9 @@
 
 OBJ: only ``v`` (and ``vn``) lines are rewritten; UVs, materials, groups, smoothing groups,
 faces and vertex order stay byte-identical. Other formats: the file is re-exported through
-trimesh with the similarity transform applied (UVs/materials of glTF scenes are kept).
+trimesh with the similarity transform applied (UVs/materials of glTF scenes are kept). A
+deformed accessory (Step 4) is written the same way with new positions; its OBJ normals are
+recomputed from the deformed surface (each ``vn`` takes the normal of a vertex that uses it).
 """
 
 from pathlib import Path
@@ -18,10 +20,13 @@ def _format_float(x: float) -> str:
     return f"{x:.9g}"
 
 
-def _rewrite_obj(src: Path, dst: Path, vertices: np.ndarray, normal_matrix: np.ndarray) -> None:
+def _rewrite_obj(src: Path, dst: Path, vertices: np.ndarray, normal_matrix: np.ndarray | None,
+                 vertex_normals: np.ndarray | None = None) -> None:
+    """New ``v`` lines; ``vn`` lines transformed by ``normal_matrix`` or taken from ``vertex_normals``."""
     lines = src.read_text(encoding="utf-8", errors="replace").splitlines(keepends=True)
+    normal_source = _normal_sources(lines) if vertex_normals is not None else {}
     out: list[str] = []
-    vi = 0
+    vi = ni = 0
     for line in lines:
         if line.startswith("v "):
             parts = line.split()
@@ -30,9 +35,14 @@ def _rewrite_obj(src: Path, dst: Path, vertices: np.ndarray, normal_matrix: np.n
             out.append(f"v {xyz}{rest}\n")
             vi += 1
         elif line.startswith("vn "):
-            n = normal_matrix @ np.array([float(c) for c in line.split()[1:4]])
+            if vertex_normals is not None:
+                source = normal_source.get(ni)
+                n = vertex_normals[source] if source is not None else np.array([float(c) for c in line.split()[1:4]])
+            else:
+                n = normal_matrix @ np.array([float(c) for c in line.split()[1:4]])
             n = n / max(float(np.linalg.norm(n)), 1e-30)
             out.append("vn " + " ".join(_format_float(c) for c in n) + "\n")
+            ni += 1
         else:
             out.append(line)
     if vi != len(vertices):
@@ -52,6 +62,55 @@ def write_fitted_accessory(accessory: TriangleMesh, matrix: np.ndarray, dst: str
         return dst
     loaded = trimesh.load(str(src), process=False)
     loaded.apply_transform(matrix)
+    atomic_write(dst, lambda p: loaded.export(str(p), file_type=src.suffix.lower().lstrip(".")))
+    return dst
+
+
+def _normal_sources(lines: list[str]) -> dict[int, int]:
+    """For each 0-based ``vn`` index, a 0-based vertex index that a face corner pairs it with."""
+    n_v = n_vn = 0
+    sources: dict[int, int] = {}
+    for line in lines:
+        if line.startswith("v "):
+            n_v += 1
+        elif line.startswith("vn "):
+            n_vn += 1
+        elif line.startswith("f "):
+            for corner in line.split()[1:]:
+                parts = corner.split("/")
+                if len(parts) == 3 and parts[2]:
+                    v, vn = int(parts[0]), int(parts[2])
+                    v = v - 1 if v > 0 else n_v + v
+                    vn = vn - 1 if vn > 0 else n_vn + vn
+                    sources.setdefault(vn, v)
+    return sources
+
+
+def write_deformed_accessory(accessory: TriangleMesh, vertices: np.ndarray, dst: str | Path) -> Path:
+    """Write ``accessory`` with new vertex positions (V, 3) in base file units; all else kept."""
+    if accessory.path is None:
+        raise ValueError("accessory has no source file to preserve")
+    src, dst = Path(accessory.path), Path(dst)
+    if len(vertices) != len(accessory.vertices):
+        raise ValueError(f"{src}: {len(accessory.vertices)} vertices, {len(vertices)} positions given")
+    if src.suffix.lower() == ".obj":
+        normals = trimesh.Trimesh(vertices, accessory.faces, process=False).vertex_normals
+        _rewrite_obj(src, dst, vertices, None, np.asarray(normals))
+        return dst
+    loaded = trimesh.load(str(src), process=False)
+    if isinstance(loaded, trimesh.Scene):
+        start = 0
+        for node in loaded.graph.nodes_geometry:  # the order Scene.to_geometry concatenates in
+            transform, name = loaded.graph[node]
+            geometry = loaded.geometry[name]
+            n = len(geometry.vertices)
+            part = vertices[start : start + n]
+            geometry.vertices = trimesh.transformations.transform_points(part, np.linalg.inv(transform))
+            start += n
+        if start != len(vertices):
+            raise ValueError(f"{src}: scene has {start} vertices over its nodes, {len(vertices)} positions given")
+    else:
+        loaded.vertices = vertices
     atomic_write(dst, lambda p: loaded.export(str(p), file_type=src.suffix.lower().lstrip(".")))
     return dst
 

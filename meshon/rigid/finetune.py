@@ -125,7 +125,8 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
 
     def contact_potential() -> torch.Tensor:
         if ipc is not None:
-            return ipc(params.apply(all_local), params.pose())
+            pose = params.pose()
+            return ipc(params.apply(all_local), lambda p: rigid_accessory_distance(problem, pose, p))
         l_ipc = barrier(barrier_distances.base_distances(params), cfg.barrier_h).sum()
         if len(edge_points):
             l_ipc = l_ipc + barrier(barrier_distances.base_distances(params, edge_points), cfg.barrier_h).sum()
@@ -148,7 +149,7 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
                                          lambda p: rigid_accessory_distance(problem, start, p))
             return path_free and not test.intersects(candidate)
         if ipc is not None:
-            separation = ipc.min_distance(world, candidate)  # all primitive pairs, edge-edge included
+            separation = ipc.min_distance(world, lambda p: rigid_accessory_distance(problem, candidate, p))
         else:
             separation = float(problem.base_bvh.distance(world).min())
         return separation >= cfg.min_separation and not test.intersects(candidate)

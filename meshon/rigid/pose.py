@@ -44,6 +44,10 @@ class Pose:
         return Pose(np.asarray(data["rotation"], float), np.asarray(data["translation"], float), float(data["scale"]))
 
     @staticmethod
+    def identity() -> "Pose":
+        return Pose(np.eye(3), np.zeros(3), 1.0)
+
+    @staticmethod
     def from_matrix(matrix: np.ndarray) -> "Pose":
         linear = matrix[:3, :3]
         scale = float(np.cbrt(np.linalg.det(linear)))

@@ -1,0 +1,47 @@
+# Step 4: elastic deformation through per-face Jacobians (paper Sec. 3.4).
+# Stiffness unit: E in kPa-like "MeshOn units"; the paper clamps E at 1000 (min_young).
+enabled: true                # false: the rigid (Step 3) result is the output
+iterations: 500
+lr: 0.005                    # Adam on the Jacobian entries
+proximity_threshold: 0.1     # l, region units (paper: 0.01 in its unstated unit; 0.01 region units masks out almost every gap left by Step 3)
+barrier_h: 0.01              # h (paper: 0.01), region units
+proximity_weight: 1.0        # w_p
+barrier_weight: 1.0          # kappa of the IPC barrier
+elastic_weight: 1.0e-3       # lambda_e on the neo-Hookean energy (area-weighted, region units^2)
+sds_weight: 0.0              # lambda_SDS: diffusion guidance (a later stage; 0 = off)
+rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)
+ipc_margin: 0.02             # base faces this close to the accessory enter the collision mesh, region units
+min_separation: 1.0e-4       # accepted steps keep the accessory this far from the base, region units
+ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
+max_backtracks: 8            # halvings of a step whose end fails the exact intersection test
+area_floor: 1.0e-12          # zero-area faces get this fraction of the mean face area (no NaN)
+min_young: 1000.0            # E is clamped at this (paper: E >= 1000)
+default_material: plastic    # used when example.yaml gives no material or text matching no entry
+# Offline material table: example.yaml text is matched against these names (longest whole word wins).
+# E in MeshOn units (~kPa), nu Poisson's ratio. Fabric/leather values are effective membrane moduli.
+materials:
+  wool: {E: 1.0e+3, nu: 0.3}
+  knit: {E: 1.0e+3, nu: 0.3}
+  cotton: {E: 2.0e+3, nu: 0.3}
+  fabric: {E: 2.0e+3, nu: 0.3}
+  cloth: {E: 2.0e+3, nu: 0.3}
+  silicone: {E: 2.0e+3, nu: 0.45}
+  rubber: {E: 5.0e+3, nu: 0.45}
+  elastic: {E: 2.0e+3, nu: 0.4}
+  felt: {E: 1.0e+4, nu: 0.3}
+  soft felt: {E: 5.0e+3, nu: 0.3}
+  stiff felt: {E: 3.0e+4, nu: 0.3}
+  leather: {E: 5.0e+4, nu: 0.4}
+  foam: {E: 1.0e+3, nu: 0.2}
+  straw: {E: 1.0e+5, nu: 0.3}
+  paper: {E: 2.0e+5, nu: 0.3}
+  wood: {E: 1.0e+6, nu: 0.35}
+  plastic: {E: 2.0e+6, nu: 0.4}
+  acrylic: {E: 3.0e+6, nu: 0.37}
+  glass: {E: 7.0e+7, nu: 0.22}
+  metal: {E: 1.0e+8, nu: 0.3}
+  aluminium: {E: 7.0e+7, nu: 0.33}
+  silver: {E: 8.3e+7, nu: 0.37}
+  gold: {E: 7.9e+7, nu: 0.42}
+  titanium: {E: 1.1e+8, nu: 0.32}
+  steel: {E: 2.0e+8, nu: 0.3}

@@ -1,0 +1,1 @@
+"""Step 4: elastic deformation through per-face Jacobians."""
