@@ -7,11 +7,11 @@ proximity_threshold: 0.1     # l, region units (paper: 0.01 in its unstated unit
 barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # w_p
 barrier_weight: 1.0          # kappa of the IPC barrier
-elastic_weight: 1.0e-3       # lambda_e on the neo-Hookean energy (area-weighted, region units^2)
+elastic_weight: 1.0e-2       # lambda_e on the neo-Hookean energy (area-weighted, region units^2)
 sds_weight: 0.0              # lambda_SDS: diffusion guidance (a later stage; 0 = off)
 rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)
 ipc_margin: 0.02             # base faces this close to the accessory enter the collision mesh, region units
-min_separation: 1.0e-4       # accepted steps keep the accessory this far from the base, region units
+min_separation: 1.0e-5       # accepted steps keep the accessory this far from the base, region units
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
 max_backtracks: 8            # halvings of a step whose end fails the exact intersection test
 area_floor: 1.0e-12          # zero-area faces get this fraction of the mean face area (no NaN)

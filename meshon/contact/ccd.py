@@ -59,9 +59,14 @@ class ContinuousCollision:
         """Largest t in [0, 1] such that start + t (end - start) (Va, 3) stays collision-free."""
         self._cover(start, end, faces, distance)
         local = self.local
-        return float(ipctk.compute_collision_free_stepsize(
-            local.mesh, local.vertices(start), local.vertices(end), min_distance=self._required_distance(start)
-        ))
+        v0, v1 = local.vertices(start), local.vertices(end)
+        t = float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=self.min_distance))
+        if t > 0.0:
+            return t
+        required = self._required_distance(start)  # a start closer than min_distance may still move away
+        if required >= self.min_distance:
+            return t
+        return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required))
 
     def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> bool:
         """Whether the straight-line motion start -> end (Va, 3) keeps the accessory off the base."""

@@ -60,7 +60,7 @@ class IntersectionTest:
 
     def __init__(self, problem: CompositionProblem, base_from: "IntersectionTest | None" = None) -> None:
         self.problem = problem
-        if base_from is not None:  # same base: reuse its structures (a deformed accessory, Step 4)
+        if base_from is not None:  # same base (and faces): reuse its structures (a deformed accessory, Step 4)
             self._winding = base_from._winding
             self._base_representatives = base_from._base_representatives
             self._base_edge_mid, self._base_edge_half = base_from._base_edge_mid, base_from._base_edge_half
@@ -73,10 +73,12 @@ class IntersectionTest:
             b1 = problem.base_vertices[problem.base_edges[:, 1]]
             self._base_edge_mid = (0.5 * (b0 + b1)).astype(np.float32)  # (Eb, 3) box centres
             self._base_edge_half = (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32)  # (Eb, 3) half extents, padded
-        _, first = np.unique(problem.accessory_components, return_index=True)
-        self._representatives = first  # one vertex per accessory component
-        closed = closed_components(problem.accessory_faces, problem.accessory_components)
-        self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
+        if base_from is not None and np.array_equal(base_from.problem.accessory_faces, problem.accessory_faces):
+            self._representatives, self._closed_faces = base_from._representatives, base_from._closed_faces
+        else:
+            self._representatives = np.unique(problem.accessory_components, return_index=True)[1]  # one per component
+            closed = closed_components(problem.accessory_faces, problem.accessory_components)
+            self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
         self._accessory_winding = None
         if len(self._closed_faces):
             self._accessory_winding = igl.FastWindingNumberBVH()

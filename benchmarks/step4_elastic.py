@@ -1,0 +1,71 @@
+"""Speed of Step 4 (elastic deformation) on an 8646-vertex accessory and a 107k-face base.
+
+    python benchmarks/step4_elastic.py [--iterations 500] [--output docs/benchmarks/step4_elastic.json] [overrides ...]
+
+Same example as benchmarks/rigid_pipeline.py (torus headband of 8646 vertices / 17292 faces on
+the MakeHuman body subdivided to 107k faces). The rigid stages run first (not timed here), then
+Step 4 for ``--iterations`` iterations without SDS, with the default config and a soft material
+(E = 1000, nu = 0.3) so that the step really deforms.
+"""
+
+import argparse
+import json
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from rigid_pipeline import REPO, make_example
+
+from meshon.deform.elastic import Step4Config, elastic_deform
+from meshon.deform.materials import Material
+from meshon.io.example import load_example
+from meshon.metrics import pose_metrics
+from meshon.problem import build_problem, deformed_problem
+from meshon.rigid.pipeline import fit_rigid
+from meshon.rigid.pose import Pose
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--iterations", type=int, default=500)
+    parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "step4_elastic.json")
+    parser.add_argument("overrides", nargs="*")
+    args = parser.parse_args()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        make_example(Path(tmp))
+        problem = build_problem(load_example(Path(tmp)), cfg["region"]["band_ratio"], cfg["region"]["min_mean_normal"])
+    pose = fit_rigid(problem, cfg)["step3"][0].pose
+    config = Step4Config(**{**cfg["step4"], "iterations": args.iterations})
+    tic = time.perf_counter()
+    result = elastic_deform(problem, pose, Material(1000.0, 0.3, "benchmark"), config, progress=False)
+    seconds = time.perf_counter() - tic
+    before = pose_metrics(problem, pose)
+    after = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())
+    report = {
+        "seconds": seconds,
+        "iterations": args.iterations,
+        "seconds_per_iteration": seconds / args.iterations,
+        "sizes": {"accessory_vertices": len(problem.accessory_vertices), "accessory_faces": len(problem.accessory_faces),
+                  "base_faces": len(problem.base_faces), "region_faces": len(problem.region_faces)},
+        "intersection_free": after["intersection_free"],
+        "region_gap_median": {"step3": before["region_gap_median"], "step4": after["region_gap_median"]},
+        "strain_max": result.info["strain_max"],
+        "strain_mean": result.info["strain_mean"],
+        "rejected_steps": result.info["rejected_steps"],
+        "machine": {"cpu_count": torch.get_num_threads(), "platform": platform.platform(),
+                    "python": platform.python_version(), "torch": torch.__version__},
+        "overrides": args.overrides,
+    }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(report, indent=2))
+    print(json.dumps(report, indent=2))  # noqa: T201
+
+
+if __name__ == "__main__":
+    main()
