@@ -12,7 +12,9 @@ region pairs use the static region BVH every iteration. L_IPC is the full IPC ba
 Because X is linear in J, a step of J moves every vertex along a straight line, so the
 continuous collision step bound of ipctk is exact for it: the step is cut to a fraction of the
 collision-free step size, then the new shape must pass the exact intersection test (else the
-step is halved). Every accepted iterate is thus intersection-free along the whole path.
+step is halved; containment cannot change without a crossing along a certified path, so the
+per-step test checks crossings, and the stage's certificate checks everything). Every accepted
+iterate is thus intersection-free along the whole path.
 """
 
 import logging
@@ -143,7 +145,8 @@ def elastic_deform(
             alpha = 1.0 if t >= 1.0 else cfg.ccd_fraction * t
             for _ in range(cfg.max_backtracks + 1):
                 candidate = x_now + alpha * (x_new - x_now)  # = P(old + alpha (J_new - old)): P is affine
-                if alpha > 0 and not IntersectionTest(deformed_problem(problem, candidate), test).intersects(Pose.identity()):
+                moved = IntersectionTest(deformed_problem(problem, candidate), test)
+                if alpha > 0 and not moved.intersects(Pose.identity(), containment=False):  # the path is CCD-certified
                     break
                 alpha *= 0.5
             else:

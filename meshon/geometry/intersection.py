@@ -33,6 +33,7 @@ from meshon.rigid.pose import Pose
 
 WINDING_INSIDE = 0.5  # generalized winding number above which a point is inside the base
 WINDING_AMBIGUOUS = 0.05  # fast winding numbers this close to WINDING_INSIDE are recomputed exactly
+EXACT_WINDING_POINTS = 64  # up to this many query points, winding numbers are computed exactly (no tree)
 TOUCHING = 1e-12  # primitive distances at or below this (relative to the base diagonal) are contacts
 
 
@@ -79,11 +80,7 @@ class IntersectionTest:
             self._representatives = np.unique(problem.accessory_components, return_index=True)[1]  # one per component
             closed = closed_components(problem.accessory_faces, problem.accessory_components)
             self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
-        self._accessory_winding = None
-        if len(self._closed_faces):
-            self._accessory_winding = igl.FastWindingNumberBVH()
-            self._accessory_winding.init(np.ascontiguousarray(problem.accessory_vertices),
-                                         np.ascontiguousarray(self._closed_faces))
+        self._accessory_winding = None  # built on first use, when there are many base components
         self._self_intersecting: tuple[bool, bool] | None = None
 
     def winding_numbers(self, points: np.ndarray, exact_near_threshold: bool = False) -> np.ndarray:
@@ -106,10 +103,18 @@ class IntersectionTest:
 
     def _base_components_inside(self, pose: Pose) -> int:
         """Number of base components whose representative lies inside a closed accessory component."""
-        if self._accessory_winding is None:
+        if len(self._closed_faces) == 0:
             return 0
         local = np.ascontiguousarray(pose.inverse_apply(self.problem.base_vertices[self._base_representatives]))
-        return int((self._accessory_winding.winding_number(local) > WINDING_INSIDE).sum())
+        vertices = np.ascontiguousarray(self.problem.accessory_vertices)
+        if len(local) <= EXACT_WINDING_POINTS:  # a few points: exact, O(F) each, no tree to build
+            w = igl.winding_number(vertices, np.ascontiguousarray(self._closed_faces), local)
+        else:
+            if self._accessory_winding is None:
+                self._accessory_winding = igl.FastWindingNumberBVH()
+                self._accessory_winding.init(vertices, np.ascontiguousarray(self._closed_faces))
+            w = self._accessory_winding.winding_number(local)
+        return int((np.atleast_1d(w) > WINDING_INSIDE).sum())
 
     def _accessory_edges_crossing(self, world: np.ndarray) -> np.ndarray:
         e = self.problem.accessory_edges
@@ -128,14 +133,21 @@ class IntersectionTest:
         p1 = pose.inverse_apply(self.problem.base_vertices[edges[:, 1]])
         return ids, p0, p1
 
-    def intersects(self, pose: Pose) -> bool:
-        """True when the posed accessory crosses or lies inside the base (early exit)."""
+    def intersects(self, pose: Pose, containment: bool = True) -> bool:
+        """True when the posed accessory crosses or lies inside the base (early exit).
+
+        ``containment=False`` tests crossings only: enough after a motion certified by continuous
+        collision detection from an intersection-free start, since one mesh can only get inside
+        the other through a crossing.
+        """
         world = pose.apply(self.problem.accessory_vertices)
         if self._accessory_edges_crossing(world).any():
             return True
         _, p0, p1 = self._base_edges_crossing(pose, world)
         if self.problem.accessory_bvh.segments_hit(p0, p1).any():
             return True
+        if not containment:
+            return False
         return bool(self._components_inside(world).any() or self._base_components_inside(pose) > 0)
 
     def certify(self, pose: Pose) -> Certificate:
