@@ -7,7 +7,7 @@ STAMP := $(VENV)/.meshon-installed
 TORCH := torch==2.13.0
 DEB_PACKAGES := libusb-1.0-0 libgl1 libgomp1   # shared libraries the Open3D wheel links against
 
-.PHONY: help setup system-deps demo test test-all lint check-examples check-scenarios bench clean
+.PHONY: help setup system-deps demo test test-all lint check-examples check-scenarios bench bench-distance bench-step4 clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -48,6 +48,13 @@ check-scenarios: $(STAMP)  ## hard cases built in code (snug ring, self-intersec
 
 bench: $(STAMP)  ## speed benchmark of initialization + Steps 1-3 (results in docs/benchmarks/)
 	$(BIN)/python benchmarks/rigid_pipeline.py
+
+bench-distance: $(STAMP)  ## distance-engine scaling, 10k-2M base faces, vs brute force and the paper's BVH (~10 min)
+	$(BIN)/pip install --quiet -c $(VENV)/constraints.txt -e ".[bench]"
+	$(BIN)/python benchmarks/distance_scaling.py
+
+bench-step4: $(STAMP)  ## 500 Step-4 iterations, 8646-vertex accessory on a 107k-face base
+	$(BIN)/python benchmarks/step4_elastic.py
 
 clean:
 	rm -rf outputs multirun .meshon_store

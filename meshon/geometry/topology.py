@@ -6,8 +6,10 @@ import scipy.sparse as sp
 
 def unique_edges(faces: np.ndarray) -> np.ndarray:
     """Undirected edges (E, 2) int64 of a triangle mesh, each once."""
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    return np.unique(np.sort(edges, axis=1), axis=0)
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1).astype(np.int64)
+    n = int(edges.max()) + 1 if len(edges) else 0
+    keys = np.unique(edges[:, 0] * n + edges[:, 1])  # a 1-D key sorts far faster than unique(axis=0)
+    return np.column_stack([keys // max(n, 1), keys % max(n, 1)])
 
 
 def vertex_components(n_vertices: int, faces: np.ndarray) -> np.ndarray:
