@@ -10,7 +10,7 @@ barrier_weight: 1.0          # kappa of the IPC barrier
 elastic_weight: 1.0e-2       # lambda_e on the neo-Hookean energy (area-weighted, region units^2)
 sds_weight: 0.0              # lambda_SDS: diffusion guidance (a later stage; 0 = off)
 rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)
-ipc_margin: 0.02             # base faces this close to the accessory enter the collision mesh, region units
+ipc_margin: 0.015            # base faces this close to the accessory enter the collision mesh, region units (> barrier_h)
 min_separation: 1.0e-5       # accepted steps keep the accessory this far from the base, region units
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
 max_backtracks: 8            # halvings of a step whose end fails the exact intersection test

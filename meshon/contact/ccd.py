@@ -56,11 +56,19 @@ class ContinuousCollision:
         """``min_distance``, or half the start's separation when the start is already closer than that."""
         return min(self.min_distance, 0.5 * self.separation(start))
 
-    def stepsize(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> float:
-        """Largest t in [0, 1] such that start + t (end - start) (Va, 3) stays collision-free."""
+    def stepsize(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory,
+                 start_separation: float | None = None) -> float:
+        """Largest t in [0, 1] such that start + t (end - start) (Va, 3) stays collision-free.
+
+        ``start_separation``: the start's smallest primitive distance when the caller knows it
+        (e.g. from the barrier's contact set), which spares computing it.
+        """
         self._cover(start, end, faces, distance)
         local = self.local
         v0, v1 = local.vertices(start), local.vertices(end)
+        if start_separation is not None:
+            required = min(self.min_distance, 0.5 * start_separation)
+            return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required))
         if self._close:  # contacts rarely open again at once: skip the try that would return 0
             required = self._required_distance(start)
             self._close = required < self.min_distance

@@ -127,7 +127,7 @@ def elastic_deform(
         if it % cfg.rebuild_every == 0:
             pairs = _region_pairs(problem.region_vertices, TriangleBVH(x_now, faces))
         optimizer.zero_grad()
-        x = poisson_solve(jacobians, system)
+        x = poisson_solve(jacobians, system, known=x_now)  # x_now = P(J): the solve is affine along each step
         terms = losses(x, pairs)
         loss = total(terms)
         loss.backward()
@@ -141,7 +141,8 @@ def elastic_deform(
         optimizer.step()
         with torch.no_grad():
             x_new = system.solve(jacobians.detach().numpy())
-            t = ccd.stepsize(x_now, x_new, faces, distance_to(x_now))
+            separation = barrier.min_distance(x_now, distance_to(x_now))  # h if no contact closer than h
+            t = ccd.stepsize(x_now, x_new, faces, distance_to(x_now), start_separation=separation)
             alpha = 1.0 if t >= 1.0 else cfg.ccd_fraction * t
             for _ in range(cfg.max_backtracks + 1):
                 candidate = x_now + alpha * (x_new - x_now)  # = P(old + alpha (J_new - old)): P is affine

@@ -98,17 +98,21 @@ class PoissonSolve(torch.autograd.Function):
     """X = solve(J) as a torch op; the backward reuses the same factorization."""
 
     @staticmethod
-    def forward(ctx, jacobians: torch.Tensor, system: PoissonSystem) -> torch.Tensor:  # noqa: D102
+    def forward(ctx, jacobians: torch.Tensor, system: PoissonSystem, known: np.ndarray | None) -> torch.Tensor:  # noqa: D102
         ctx.system = system
-        x = system.solve(jacobians.detach().cpu().numpy().astype(np.float64))
-        return torch.as_tensor(x, dtype=jacobians.dtype)
+        x = known if known is not None else system.solve(jacobians.detach().cpu().numpy().astype(np.float64))
+        return torch.as_tensor(np.array(x, dtype=np.float64), dtype=jacobians.dtype)
 
     @staticmethod
     def backward(ctx, grad_output: torch.Tensor):  # noqa: D102
         g = ctx.system.solve_adjoint(grad_output.detach().cpu().numpy().astype(np.float64))
-        return torch.as_tensor(g, dtype=grad_output.dtype), None
+        return torch.as_tensor(g, dtype=grad_output.dtype), None, None
 
 
-def poisson_solve(jacobians: torch.Tensor, system: PoissonSystem) -> torch.Tensor:
-    """Differentiable vertices (V, 3) from per-face Jacobians (F, 3, 3)."""
-    return PoissonSolve.apply(jacobians, system)
+def poisson_solve(jacobians: torch.Tensor, system: PoissonSystem, known: np.ndarray | None = None) -> torch.Tensor:
+    """Differentiable vertices (V, 3) from per-face Jacobians (F, 3, 3).
+
+    ``known``: the solution when the caller already has it (e.g. from a line search along which
+    the solve is affine), which spares the forward solve; the backward is unchanged.
+    """
+    return PoissonSolve.apply(jacobians, system, known)
