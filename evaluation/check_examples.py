@@ -35,11 +35,14 @@ def main() -> None:
         check = check_composition(
             example.base.vertices, example.base.faces, example.region_faces, fitted.vertices, fitted.faces
         )
+        stages = metrics["stages"]
         rows.append({"example": name, **check, "seconds": metrics["overall"]["seconds"],
-                     "region_gap_median": metrics["overall"]["region_gap_median"]})
+                     "region_gap_median": metrics["overall"]["region_gap_median"],
+                     "step3_gap_median": stages["step3_rigid_finetune"]["region_gap_median"],
+                     "strain_max": stages.get("step4_elastic", {}).get("strain_max")})
         print(json.dumps(rows[-1]))  # noqa: T201
     table = pd.DataFrame(rows)
-    print(table.to_markdown(index=False) if hasattr(table, "to_markdown") else table)  # noqa: T201
+    print(table.to_string(index=False))  # noqa: T201
     table.to_csv(args.output / "check.csv", index=False)
 
 

@@ -64,12 +64,18 @@ class IntersectionTest:
         if base_from is not None:  # same base (and faces): reuse its structures (a deformed accessory, Step 4)
             self._winding = base_from._winding
             self._base_representatives = base_from._base_representatives
+            self._base_component_lo, self._base_component_hi = base_from._base_component_lo, base_from._base_component_hi
             self._base_edge_mid, self._base_edge_half = base_from._base_edge_mid, base_from._base_edge_half
         else:
             self._winding = igl.FastWindingNumberBVH()
             self._winding.init(np.ascontiguousarray(problem.base_vertices), np.ascontiguousarray(problem.base_faces))
             labels = vertex_components(len(problem.base_vertices), problem.base_faces)
             self._base_representatives = np.unique(labels, return_index=True)[1]  # one vertex per base component
+            order = np.argsort(labels, kind="stable")
+            starts = np.flatnonzero(np.r_[True, np.diff(labels[order]) != 0])
+            points = problem.base_vertices[order]
+            self._base_component_lo = np.minimum.reduceat(points, starts, axis=0)  # (K, 3) component boxes
+            self._base_component_hi = np.maximum.reduceat(points, starts, axis=0)
             b0 = problem.base_vertices[problem.base_edges[:, 0]]
             b1 = problem.base_vertices[problem.base_edges[:, 1]]
             self._base_edge_mid = (0.5 * (b0 + b1)).astype(np.float32)  # (Eb, 3) box centres
@@ -105,7 +111,13 @@ class IntersectionTest:
         """Number of base components whose representative lies inside a closed accessory component."""
         if len(self._closed_faces) == 0:
             return 0
-        local = np.ascontiguousarray(pose.inverse_apply(self.problem.base_vertices[self._base_representatives]))
+        world = pose.apply(self.problem.accessory_vertices)
+        lo, hi = world.min(axis=0), world.max(axis=0)
+        # a base component inside the accessory lies inside its bounding box
+        boxed = np.all((self._base_component_lo >= lo) & (self._base_component_hi <= hi), axis=1)
+        if not boxed.any():
+            return 0
+        local = np.ascontiguousarray(pose.inverse_apply(self.problem.base_vertices[self._base_representatives[boxed]]))
         vertices = np.ascontiguousarray(self.problem.accessory_vertices)
         if len(local) <= EXACT_WINDING_POINTS:  # a few points: exact, O(F) each, no tree to build
             w = igl.winding_number(vertices, np.ascontiguousarray(self._closed_faces), local)
