@@ -9,19 +9,16 @@ stages run through the library with the default config (no Prefect), as `make be
 """
 
 import argparse
-import json
-import platform
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-import torch
 import trimesh
 import yaml
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from report import write_report
 
+from evaluation.common import load_config
 from meshon.io.example import load_example
 from meshon.metrics import pose_metrics
 from meshon.problem import build_problem
@@ -68,21 +65,16 @@ def main() -> None:
     parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "rigid_pipeline.json")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
+    cfg = load_config(args.overrides)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         make_example(folder)
         runs = [run_once(folder, cfg) for _ in range(args.repeat)]
     result = {
         "runs": runs,
-        "machine": {"cpu_count": torch.get_num_threads(), "platform": platform.platform(),
-                    "python": platform.python_version(), "torch": torch.__version__},
         "overrides": args.overrides,
     }
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(result, indent=2))
-    print(json.dumps(result, indent=2))  # noqa: T201
+    write_report(args.output, result)
 
 
 if __name__ == "__main__":

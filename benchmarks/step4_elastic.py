@@ -9,17 +9,14 @@ Step 4 for ``--iterations`` iterations without SDS, with the default config and 
 """
 
 import argparse
-import json
-import platform
 import tempfile
 import time
 from pathlib import Path
 
-import torch
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from report import write_report
 from rigid_pipeline import REPO, make_example
 
+from evaluation.common import load_config
 from meshon.deform.elastic import Step4Config, elastic_deform
 from meshon.deform.materials import Material
 from meshon.io.example import load_example
@@ -35,8 +32,7 @@ def main() -> None:
     parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "step4_elastic.json")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
+    cfg = load_config(args.overrides)
     with tempfile.TemporaryDirectory() as tmp:
         make_example(Path(tmp))
         problem = build_problem(load_example(Path(tmp)), cfg["region"]["band_ratio"], cfg["region"]["min_mean_normal"])
@@ -58,13 +54,9 @@ def main() -> None:
         "strain_max": result.info["strain_max"],
         "strain_mean": result.info["strain_mean"],
         "rejected_steps": result.info["rejected_steps"],
-        "machine": {"cpu_count": torch.get_num_threads(), "platform": platform.platform(),
-                    "python": platform.python_version(), "torch": torch.__version__},
         "overrides": args.overrides,
     }
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(report, indent=2))
-    print(json.dumps(report, indent=2))  # noqa: T201
+    write_report(args.output, report)
 
 
 if __name__ == "__main__":

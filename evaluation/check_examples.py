@@ -7,10 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-import pandas as pd
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
-
+from evaluation.common import load_config, write_table
 from evaluation.independent_check import check_composition
 from flows.compose import EXAMPLES, REPO, run_compose
 from meshon.io.example import load_example
@@ -24,8 +21,7 @@ def main() -> None:
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. step3.iterations=100")
     args = parser.parse_args()
     names = args.examples or sorted(p.name for p in EXAMPLES.iterdir() if (p / "example.yaml").is_file())
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
+    cfg = load_config(args.overrides)
     rows = []
     for name in names:
         out = args.output / name
@@ -41,9 +37,7 @@ def main() -> None:
                      "step3_gap_median": stages["step3_rigid_finetune"]["region_gap_median"],
                      "strain_max": stages.get("step4_elastic", {}).get("strain_max")})
         print(json.dumps(rows[-1]))  # noqa: T201
-    table = pd.DataFrame(rows)
-    print(table.to_string(index=False))  # noqa: T201
-    table.to_csv(args.output / "check.csv", index=False)
+    write_table(rows, args.output / "check.csv")
 
 
 if __name__ == "__main__":

@@ -21,12 +21,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import trimesh
 import yaml
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
+from evaluation.common import load_config, write_table
 from evaluation.independent_check import check_composition
 from meshon.io.example import load_example
 from meshon.problem import build_problem
@@ -150,15 +148,12 @@ def main() -> None:
     parser.add_argument("--output", type=Path, default=REPO / "outputs" / "scenarios")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. step3.iterations=100")
     args = parser.parse_args()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
+    cfg = load_config(args.overrides)
     rows = []
     for name in args.scenarios:
         rows.append({"scenario": name, **run_scenario(write_scenario(name, args.output / name), cfg)})
         print(json.dumps(rows[-1]))  # noqa: T201
-    table = pd.DataFrame(rows)
-    print(table.to_string(index=False))  # noqa: T201
-    table.to_csv(args.output / "scenarios.csv", index=False)
+    write_table(rows, args.output / "scenarios.csv")
 
 
 if __name__ == "__main__":
