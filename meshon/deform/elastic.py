@@ -34,6 +34,7 @@ from meshon.geometry.bvh import TriangleBVH
 from meshon.geometry.intersection import IntersectionTest
 from meshon.losses.proximity import proximity_loss
 from meshon.problem import CompositionProblem, deformed_problem
+from meshon.rigid.objective import bounding_sphere
 from meshon.rigid.pose import Pose
 from meshon.rigid.result import StageResult
 
@@ -94,15 +95,19 @@ def elastic_deform(
     region_points = torch.as_tensor(problem.region_vertices)  # (Nr, 3)
     faces_t = torch.as_tensor(faces)
     threshold = cfg.proximity_threshold
+    region_center, region_radius = bounding_sphere(problem.region_vertices)
 
     def distance_to(x: np.ndarray):
         return lambda p: TriangleBVH(x, faces).distance(p)
 
     def losses(x: torch.Tensor, pairs) -> dict[str, torch.Tensor]:
         xd = x.detach().numpy()
-        face, bary = problem.region_bvh.closest(xd)
+        # vertices provably farther than l from the region's bounding sphere are masked (l^2): not searched
+        near = np.flatnonzero(np.linalg.norm(xd - region_center, axis=1) - region_radius < threshold)
+        face, bary = problem.region_bvh.closest(xd[near])
         nearest = np.einsum("nk,nkd->nd", bary, problem.base_vertices[problem.base_faces[problem.region_faces[face]]])
-        acc_sq = ((x - torch.as_tensor(nearest)) ** 2).sum(-1)  # (Va,)
+        acc_sq = torch.full((len(xd),), threshold**2, dtype=x.dtype).index_put(
+            (torch.as_tensor(near),), ((x[near] - torch.as_tensor(nearest)) ** 2).sum(-1))  # (Va,)
         on_acc = (pairs[1][:, :, None] * x[faces_t[pairs[0]]]).sum(1)  # (Nr, 3) tracked points on the accessory
         region_sq = ((region_points - on_acc) ** 2).sum(-1)  # (Nr,)
         terms = {

@@ -33,8 +33,8 @@ class RigidDistances:
         self.region_points_t = torch.as_tensor(self.region_points)
         self.region_tris = problem.base_vertices[problem.base_faces[problem.region_faces]]  # (R, 3, 3)
         self.acc_tris = problem.accessory_vertices[problem.accessory_faces]  # (Fa, 3, 3)
-        self.region_sphere = _bounding_sphere(problem.region_vertices)
-        self.acc_sphere = _bounding_sphere(problem.accessory_vertices)  # local frame
+        self.region_sphere = bounding_sphere(problem.region_vertices)
+        self.acc_sphere = bounding_sphere(problem.accessory_vertices)  # local frame
 
     @staticmethod
     def build(
@@ -152,7 +152,7 @@ def edge_samples(vertices: np.ndarray, edges: np.ndarray, spacing: float, max_sa
     return (1 - t) * vertices[e[:, 0]] + t * vertices[e[:, 1]]
 
 
-def _bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
+def bounding_sphere(points: np.ndarray) -> tuple[np.ndarray, float]:
     """A sphere (centre (3,), radius) containing all points: the bbox centre and the farthest point."""
     center = 0.5 * (points.min(axis=0) + points.max(axis=0))
     return center, float(np.linalg.norm(points - center, axis=1).max())
