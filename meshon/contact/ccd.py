@@ -41,6 +41,8 @@ class ContinuousCollision:
         if self._separation is not None and np.array_equal(self._separation[0], world):
             return self._separation[1]
         local = self.local
+        if local.mesh is None:
+            return self.min_distance
         vertices = local.vertices(world)
         candidates = ipctk.Candidates()  # the (tight) broad phase of this pose, not the build's inflated one
         candidates.build(local.mesh, vertices, self.min_distance)
@@ -65,6 +67,8 @@ class ContinuousCollision:
         """
         self._cover(start, end, faces, distance)
         local = self.local
+        if local.mesh is None:
+            return 1.0
         v0, v1 = local.vertices(start), local.vertices(end)
         if start_separation is not None:
             required = min(self.min_distance, 0.5 * start_separation)
@@ -86,6 +90,8 @@ class ContinuousCollision:
         """Whether the straight-line motion start -> end (Va, 3) keeps the accessory off the base."""
         self._cover(start, end, faces, distance)
         local = self.local
+        if local.mesh is None:
+            return True
         v0, v1 = local.vertices(start), local.vertices(end)
         if ipctk.is_step_collision_free(local.mesh, v0, v1, min_distance=self.min_distance):
             return True

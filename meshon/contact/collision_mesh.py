@@ -1,7 +1,7 @@
-"""The accessory plus the base faces it can reach, as one ipctk collision mesh.
+"""The accessory and base faces that can reach each other, as one ipctk collision mesh.
 
-Both the IPC barrier and the continuous collision check only need base faces near the
-accessory. A base face enters when a conservative lower bound of its distance to the accessory
+Both the IPC barrier and the continuous collision check only need the faces of either mesh
+near the other. A face enters when a conservative lower bound of its distance to the other mesh
 (the distance of its nearest corner minus its longest edge) is below ``reach``. As long as no
 accessory vertex has moved more than ``reach`` from where it was at the last build, and the
 accessory moves along straight lines (points of its edges and faces then move no farther than
@@ -55,24 +55,39 @@ class LocalCollisionMesh:
         ids, local_faces = np.unique(near_faces, return_inverse=True)
         self.base_points = problem.base_vertices[ids]  # (Nb, 3)
         self.n_base = len(ids)
-        all_faces = np.vstack([local_faces.reshape(-1, 3), faces + self.n_base]).astype(np.int32)
+        acc_faces = faces[_proper(faces)]
+        acc_tris = world[acc_faces]  # (Fa, 3, 3)
+        acc_gap = problem.base_bvh.distance(world)  # (Va,) to the whole base
+        acc_edge = np.linalg.norm(acc_tris - np.roll(acc_tris, 1, axis=1), axis=2).max(axis=1)
+        acc_faces = acc_faces[acc_gap[acc_faces].min(axis=1) - acc_edge < reach]  # the accessory's near side
+        self.acc_ids, acc_local = np.unique(acc_faces, return_inverse=True)  # (Na',) accessory vertices used
+        self.built_at = world.copy()
+        self.built_reach = reach
+        self.builds += 1
+        if len(acc_faces) == 0 or self.n_base == 0:
+            self.mesh = None  # nothing can meet while the accessory stays within reach of here
+            return
+        all_faces = np.vstack([local_faces.reshape(-1, 3), acc_local.reshape(-1, 3) + self.n_base]).astype(np.int32)
         all_faces = all_faces[_proper(all_faces)]  # a face with a repeated index has no edges of its own
         edges = igl.edges(all_faces.astype(np.int64)).astype(np.int32)
-        rest = np.vstack([self.base_points, world])
+        rest = np.vstack([self.base_points, world[self.acc_ids]])
         self.mesh = ipctk.CollisionMesh(rest, edges, all_faces)
-        patches = np.concatenate([np.zeros(self.n_base, np.int32), np.ones(len(world), np.int32)])
+        patches = np.concatenate([np.zeros(self.n_base, np.int32), np.ones(len(self.acc_ids), np.int32)])
         self.mesh.can_collide = ipctk.make_vertex_patches_filter(patches)
         # broad phase once per build: a pair that can meet while the accessory stays within reach of
         # these positions is within reach now, so boxes inflated by reach hold every such pair
         self.candidates = ipctk.Candidates()
         self.candidates.build(self.mesh, np.asfortranarray(rest), reach)
-        self.built_at = world.copy()
-        self.built_reach = reach
-        self.builds += 1
 
     def vertices(self, world: np.ndarray) -> np.ndarray:
-        """All collision-mesh vertices (Nb + Va, 3), Fortran order, for accessory positions ``world``."""
-        return np.asfortranarray(np.vstack([self.base_points, world]))
+        """All collision-mesh vertices (Nb + Na', 3), Fortran order, for accessory positions ``world`` (Va, 3)."""
+        return np.asfortranarray(np.vstack([self.base_points, world[self.acc_ids]]))
+
+    def accessory_gradient(self, grad: np.ndarray, n_accessory: int) -> np.ndarray:
+        """A collision-mesh gradient (Nb + Na', 3) as the gradient (Va, 3) of all accessory vertices."""
+        out = np.zeros((n_accessory, 3))
+        out[self.acc_ids] = grad[self.n_base :]
+        return out
 
 
 def _proper(faces: np.ndarray) -> np.ndarray:

@@ -41,7 +41,8 @@ class IPCBarrier:
             return self._last[1], self._last[2]  # the pose an accept test just built (Step 3 re-evaluates it)
         vertices = local.vertices(world)
         collisions = ipctk.NormalCollisions()
-        collisions.build(local.candidates, local.mesh, vertices, self.h)
+        if local.mesh is not None:  # None: nothing near enough to meet
+            collisions.build(local.candidates, local.mesh, vertices, self.h)
         self._last = (world.copy(), vertices, collisions)
         return vertices, collisions
 
@@ -63,7 +64,7 @@ class IPCBarrier:
             return 0.0, np.zeros_like(world)
         value = float(self.potential(collisions, self.local.mesh, vertices))
         grad = np.asarray(self.potential.gradient(collisions, self.local.mesh, vertices)).reshape(-1, 3)
-        return value, grad[self.local.n_base :]
+        return value, self.local.accessory_gradient(grad, len(world))
 
     def __call__(self, world: torch.Tensor, distance: DistanceToAccessory) -> torch.Tensor:
         """Differentiable barrier of accessory vertices (Na, 3)."""

@@ -212,9 +212,11 @@ class IntersectionTest:
         """
         if upper <= 0.0:
             return 0.0
-        local = LocalCollisionMesh(self.problem, reach=upper)
+        local = LocalCollisionMesh(self.problem, reach=upper * (1.0 + 1e-9))
         local.build(world, self.problem.accessory_faces,
                     lambda p: self.problem.accessory_bvh.distance(pose.inverse_apply(p)) * pose.scale)
+        if local.mesh is None:
+            return upper
         vertices = local.vertices(world)
         collisions = ipctk.NormalCollisions()
         collisions.build(local.candidates, local.mesh, vertices, upper * (1.0 + 1e-9))
