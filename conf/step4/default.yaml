@@ -14,7 +14,7 @@ ipc_margin: 0.015            # base faces this close to the accessory enter the 
 min_separation: 1.0e-5       # accepted steps keep the accessory this far from the base, region units
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
 max_backtracks: 8            # halvings of a step whose end fails the exact intersection test
-area_floor: 1.0e-12          # zero-area faces get this fraction of the mean face area (no NaN)
+area_floor: 1.0e-12          # faces below this fraction of the mean area are zero-area: weight 0 in the Poisson solve, regularized in E_NH (no NaN)
 min_young: 1000.0            # E is clamped at this (paper: E >= 1000)
 default_material: plastic    # used when example.yaml gives no material or text matching no entry
 # Offline material table: example.yaml text is matched against these names (longest whole word wins).

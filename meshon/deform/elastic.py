@@ -59,7 +59,7 @@ class Step4Config:
     min_separation: float  # accepted steps keep the accessory this far from the base, region units
     ccd_fraction: float  # a step is cut to this fraction of the collision-free step size
     max_backtracks: int
-    area_floor: float  # zero-area faces are given this fraction of the mean face area
+    area_floor: float  # faces below this fraction of the mean area are zero-area: no weight in the solve, a tiny rest shape in E_NH
     min_young: float  # E is clamped at this (paper: 1000)
     default_material: str
     materials: dict
@@ -83,7 +83,7 @@ def elastic_deform(
     test = IntersectionTest(deformed_problem(problem, rest))
     if test.intersects(Pose.identity()):
         raise ValueError("step4 needs an intersection-free start (the Step 3 output)")
-    system = PoissonSystem(rest, faces)
+    system = PoissonSystem(rest, faces, cfg.area_floor)
     shape = RestShape(rest, faces, cfg.area_floor)
     if shape.degenerate:
         log.warning("step4: %d zero-area accessory faces regularized (area floor %g)", shape.degenerate, cfg.area_floor)

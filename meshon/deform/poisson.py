@@ -22,19 +22,19 @@ import torch
 
 from meshon.geometry.topology import vertex_components
 
-AREA_FLOOR = 1e-12  # faces below this fraction of the mean area count as zero-area
+AREA_FLOOR = 1e-12  # default: faces below this fraction of the mean area count as zero-area (step4.area_floor)
 
 
 class PoissonSystem:
     """The factorized Poisson system of one triangle mesh (rest vertices (V, 3), faces (F, 3))."""
 
-    def __init__(self, rest: np.ndarray, faces: np.ndarray) -> None:
+    def __init__(self, rest: np.ndarray, faces: np.ndarray, area_floor: float = AREA_FLOOR) -> None:
         rest = np.ascontiguousarray(rest, dtype=np.float64)
         faces = np.ascontiguousarray(faces, dtype=np.int64)
         self.rest, self.faces = rest, faces
         n, f = len(rest), len(faces)
         areas = 0.5 * igl.doublearea(rest, faces)  # (F,)
-        proper = areas > AREA_FLOOR * max(float(areas.mean()), 1e-300)  # zero-area faces carry no gradient
+        proper = areas > area_floor * max(float(areas.mean()), 1e-300)  # zero-area faces carry no gradient
         self.proper = proper
         grad = sp.csr_matrix(igl.grad(rest, faces))  # (3F, V): rows x-block, y-block, z-block
         grad.data[~np.isfinite(grad.data)] = 0.0
