@@ -25,7 +25,6 @@ class ContinuousCollision:
         self.local = LocalCollisionMesh(problem, reach)
         self.min_distance = min_distance  # region units
         self._separation: tuple[np.ndarray, float] | None = None
-        self._close = False  # the last start was closer than min_distance: ask for its separation first
 
     def _cover(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> None:
         """Make sure the collision mesh holds every base face the motion start -> end can touch."""
@@ -70,20 +69,13 @@ class ContinuousCollision:
         if local.mesh is None:
             return 1.0
         v0, v1 = local.vertices(start), local.vertices(end)
-        if start_separation is not None:
+        if start_separation is None:
+            t = float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=self.min_distance))
+            if t > 0.0:
+                return t
+            required = self._required_distance(start)  # a start closer than min_distance may still move away
+        else:
             required = min(self.min_distance, 0.5 * start_separation)
-            return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required))
-        if self._close:  # contacts rarely open again at once: skip the try that would return 0
-            required = self._required_distance(start)
-            self._close = required < self.min_distance
-            return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required))
-        t = float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=self.min_distance))
-        if t > 0.0:
-            return t
-        required = self._required_distance(start)  # a start closer than min_distance may still move away
-        self._close = required < self.min_distance
-        if not self._close:
-            return t
         return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required))
 
     def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> bool:

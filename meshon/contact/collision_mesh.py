@@ -21,7 +21,7 @@ DistanceToAccessory = Callable[[np.ndarray], np.ndarray]  # base-frame points (N
 
 
 class LocalCollisionMesh:
-    """Accessory + nearby base faces; rebuilt when the accessory leaves the covered neighbourhood."""
+    """Accessory and base faces near each other; rebuilt when the accessory leaves the covered neighbourhood."""
 
     def __init__(self, problem: CompositionProblem, reach: float) -> None:
         self.problem = problem

@@ -5,7 +5,7 @@ accessory/base primitive pair: vertex-face both ways and edge-edge, so a contact
 edges, or a base vertex against an accessory face, is repelled before it can cross.
 ipctk evaluates b on squared distances, b(d^2, h^2); we multiply it by 1 / (2 h^2) so that its
 near-contact force matches the paper's b_h(d) (both ~ h^2 / d as d -> 0).
-Only base faces within ``margin`` of the accessory enter the collision mesh
+Only the faces of either mesh within ``margin`` of the other enter the collision mesh
 (:mod:`meshon.contact.collision_mesh`); it is rebuilt once some accessory vertex has moved more
 than margin - h since, so no pair closer than h is ever missed.
 """
