@@ -6,6 +6,8 @@ from meshon.geometry.intersection import IntersectionTest
 from meshon.problem import CompositionProblem
 from meshon.rigid.pose import Pose
 
+CLOSE = 0.01  # "close" region vertex: within 1% of the base diagonal (the region_within_1pct metric)
+
 
 def region_gaps(problem: CompositionProblem, pose: Pose) -> np.ndarray:
     """Distance (Vr,) of every highlighted-region vertex to the posed accessory, / base diagonal."""
@@ -23,6 +25,7 @@ def pose_metrics(problem: CompositionProblem, pose: Pose, test: IntersectionTest
         **certificate.to_dict(),
         "region_gap_median": float(np.median(gaps)),
         "region_gap_p90": float(np.percentile(gaps, 90)),
+        "region_within_1pct": float(np.mean(gaps <= CLOSE)),  # share of region vertices this close
         "accessory_gap_p10": float(np.percentile(acc_gaps, 10)),
         "length_unit": "base bounding-box diagonal",
     }

@@ -45,7 +45,7 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     )
     overall_keys = ("intersection_free", "intersecting_faces", "max_penetration", "min_distance", "crossing_edges",
                     "inside_vertices", "base_components_inside", "touching", "base_self_intersecting",
-                    "accessory_self_intersecting", "region_gap_median", "region_gap_p90", "accessory_gap_p10")
+                    "accessory_self_intersecting", "region_gap_median", "region_gap_p90", "region_within_1pct", "accessory_gap_p10")
     metrics = {
         "overall": {
             **{k: final["metrics"][k] for k in overall_keys},

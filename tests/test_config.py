@@ -31,3 +31,18 @@ def test_meshon_does_not_import_orchestration():
            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('prefect', 'hydra', 'omegaconf')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_benchmark_config_composes_with_every_section_and_launcher():
+    from meshon.baselines import BaselineConfig
+    from meshon.render import RenderConfig
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = OmegaConf.to_container(compose("benchmark"), resolve=False)
+        joblib = compose("benchmark", overrides=["hydra/launcher=joblib"], return_hydra_config=True)
+    assert set(cfg["baseline"]) | {"method"} == set(BaselineConfig.__dataclass_fields__)
+    assert set(cfg["evaluation"]["render"]) == set(RenderConfig.__dataclass_fields__)
+    assert cfg["baseline"]["initializations"] == 50 and cfg["baseline"]["icp_threshold"] == 5000.0  # the paper's
+    assert cfg["baseline"]["voxel_size"] == 0.05 and cfg["baseline"]["distance_multiplier"] == 1.5
+    assert cfg["evaluation"]["render"]["views"] == 4 and cfg["step3"] and cfg["step4"]  # compose's sections too
+    assert "joblib" in joblib.hydra.launcher._target_.lower()

@@ -1,5 +1,6 @@
 # Step 3: rigid finetuning with the IPC barrier (paper Sec. 3.3).
 iterations: 300
+on_intersecting_start: raise     # raise | skip: return the start unchanged (the benchmark's leave-one-out ablation)
 lr_rotation: 0.005
 lr_translation: 0.002        # region units
 lr_scale: 0.002              # on log(scale)

@@ -2,6 +2,7 @@
 # Stiffness unit: E in kPa-like "MeshOn units"; the paper clamps E at 1000 (min_young).
 enabled: true                # false: the rigid (Step 3) result is the output
 iterations: 500
+on_intersecting_start: raise     # raise | skip: return the start unchanged (the benchmark's leave-one-out ablation)
 lr: 0.005                    # Adam on the Jacobian entries
 proximity_threshold: 0.1     # l, region units (paper: 0.01 in its unstated unit; 0.01 region units masks out almost every gap left by Step 3)
 barrier_h: 0.01              # h (paper: 0.01), region units

@@ -47,6 +47,7 @@ Guidance = Callable[[torch.Tensor, np.ndarray], torch.Tensor]  # (vertices (V, 3
 class Step4Config:
     enabled: bool
     iterations: int
+    on_intersecting_start: str  # raise | skip (return the start pose unchanged, for ablations)
     lr: float  # Adam on the Jacobian entries
     proximity_threshold: float  # l, region units (paper: 0.01)
     barrier_h: float  # h, region units (paper: 0.01)
@@ -82,6 +83,9 @@ def elastic_deform(
     rest = pose.apply(problem.accessory_vertices)  # (Va, 3) base frame: the rest shape
     test = IntersectionTest(deformed_problem(problem, rest))
     if test.intersects(Pose.identity()):
+        if cfg.on_intersecting_start == "skip":  # an ablation without an earlier stage: report the start as it is
+            log.warning("step4: the start shape intersects the base; not run (on_intersecting_start=skip)")
+            return StageResult(pose, {}, {"skipped": "start shape intersects the base"})
         raise ValueError("step4 needs an intersection-free start (the Step 3 output)")
     system = PoissonSystem(rest, faces, cfg.area_floor)
     shape = RestShape(rest, faces, cfg.area_floor)

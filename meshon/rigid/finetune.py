@@ -37,6 +37,7 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class Step3Config:
     iterations: int
+    on_intersecting_start: str  # raise | skip (return the start pose unchanged, for ablations)
     lr_rotation: float
     lr_translation: float  # region units
     lr_scale: float  # on log(scale)
@@ -103,6 +104,9 @@ def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, pr
     barrier_distances = RigidDistances.build(problem, None, cfg.seed)
     test = IntersectionTest(problem)
     if test.intersects(pose):
+        if cfg.on_intersecting_start == "skip":  # an ablation without Step 2: report the start as it is
+            log.warning("step3: the start pose intersects the base; not run (on_intersecting_start=skip)")
+            return StageResult(pose, {}, {"skipped": "start pose intersects the base"})
         raise ValueError("step3 needs an intersection-free start pose (Step 2 output)")
     if cfg.barrier not in ("paper", "ipc"):
         raise ValueError(f"step3.barrier must be 'paper' or 'ipc', got {cfg.barrier!r}")

@@ -1,0 +1,275 @@
+"""The benchmark flow: every example of a dataset x every method, evaluated, tabulated and reported.
+
+    python -m flows.benchmark dataset=demo
+    python -m flows.benchmark dataset_file=my/dataset.yaml output_dir=out ablation=cumulative
+    python -m flows.benchmark --multirun step3.barrier_h=0.005,0.01,0.02
+
+Methods: ``ours`` (the full pipeline), the ablation rows ``init`` .. ``step4`` (``ablation=leave_one_out``:
+the pipeline without that stage, as in the paper; ``cumulative``: stopped after it) and the four
+registration baselines. Stages, baselines and evaluations are cached Prefect tasks, so an
+interrupted benchmark resumes where it stopped and a repeated one recomputes nothing. Outputs in
+``output_dir``: results.csv / results.parquet (one row per example x method), tables.md (the
+paper's tables), report.html (+ renders/, plots/), examples/<example>/<method>/ (compose's
+output contract for the methods in ``export``).
+"""
+
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import hydra
+import yaml
+from omegaconf import DictConfig, OmegaConf
+from prefect import flow
+from prefect.settings import PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
+from tqdm import tqdm
+
+from flows.compose import EXAMPLES, REPO, STAGES
+from flows.runners import make_task_runner
+from meshon.errors import InputError
+from meshon.io.atomic import write_json
+from meshon.io.example import read_example_spec
+from tasks.baseline import baseline_registration
+from tasks.evaluate import evaluate_result, evaluation_is_complete, prompt_text
+from tasks.export import export_outputs
+from tasks.stage import record_is_complete
+
+log = logging.getLogger("meshon.flows")
+
+DATASETS = REPO / "data" / "datasets"
+ABLATION = ("init", "step1", "step2", "step3", "step4")
+BASELINES = ("best_icp", "best_fgr", "ransac_icp", "ransac_fgr")
+METHODS = ("ours", *ABLATION, *BASELINES)
+
+
+def read_dataset(name: str | None, dataset_file: str | None) -> list[Path]:
+    """Example folders of ``data/datasets/<name>.yaml`` (or of ``dataset_file``): built-in names or paths."""
+    path = Path(dataset_file).resolve() if dataset_file else DATASETS / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in DATASETS.glob("*.yaml"))
+        raise InputError(f"{path}: no such dataset file (built-in datasets: {known})")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise InputError(f"{path}: not valid YAML ({error})") from error
+    entries = data.get("examples") if isinstance(data, dict) else None
+    if not isinstance(entries, list) or not entries:
+        raise InputError(f"{path}: needs a non-empty list `examples:` of built-in names or example folders")
+    folders = []
+    for entry in entries:
+        builtin, relative = EXAMPLES / str(entry), (path.parent / str(entry)).resolve()
+        folder = builtin if (builtin / "example.yaml").is_file() else relative
+        if not (folder / "example.yaml").is_file():
+            raise InputError(f"{path}: example {entry!r} is neither a built-in example nor a folder with example.yaml")
+        folders.append(folder)
+    return folders
+
+
+def stage_plan(method: str, cfg: dict) -> list[tuple[str, Any, dict]]:
+    """(config section, task, stage config) of the pipeline that produces ``method``."""
+    full = [(section, stage_task, cfg[section]) for section, stage_task in STAGES]
+    if method == "ours":
+        return full
+    k = ABLATION.index(method)
+    if cfg["ablation"] == "cumulative":
+        return full[: k + 1]
+    if cfg["ablation"] != "leave_one_out":
+        raise ValueError(f"ablation must be 'leave_one_out' or 'cumulative', got {cfg['ablation']!r}")
+    if method == "init":
+        section, init_task, init_cfg = full[0]
+        return [(section, init_task, {**init_cfg, **cfg["ablation_init"]}), *full[1:]]
+    # the stages after the skipped one may start intersecting (no Step 2): they report their start as it is
+    later = [(s, t, {**c, "on_intersecting_start": "skip"} if "on_intersecting_start" in c else c) for s, t, c in full[k + 1 :]]
+    return full[:k] + later
+
+
+class Runs:
+    """Submitted task runs, one per distinct (example, stage chain): shared prefixes run once."""
+
+    def __init__(self) -> None:
+        self.calls: dict[tuple, dict] = {}
+
+    def submit(self, key: tuple, stage_task: Any, *args: Any) -> Any:
+        if key not in self.calls:
+            self.calls[key] = {"task": stage_task, "args": args, "future": stage_task.submit(*args)}
+        return self.calls[key]["future"]
+
+    def resolve(self, key: tuple, complete: Any) -> tuple[dict | None, bool, str | None]:
+        """(result, cached, error) of a run; a result whose artifacts were deleted is recomputed."""
+        call = self.calls[key]
+        if "result" not in call:
+            future = call["future"]
+            future.wait()
+            state = future.state
+            if not state.is_completed():
+                call["result"], call["cached"], call["error"] = None, False, _reason(state)
+            else:
+                result, cached = future.result(), state.name == "Cached"
+                if not complete(result):  # artifacts deleted behind the cache's back
+                    args = [a.result() if hasattr(a, "wait") else a for a in call["args"]]
+                    result, cached = call["task"].with_options(refresh_cache=True)(*args), False
+                call["result"], call["cached"], call["error"] = result, cached, None
+        return call["result"], call["cached"], call["error"]
+
+
+def _reason(state: Any) -> str:
+    """The exception message of a failed run (Prefect prefixes 'Task run encountered an exception ...')."""
+    try:
+        state.result()
+    except Exception as error:  # noqa: BLE001 - any failure of the task is reported, not raised
+        return f"{type(error).__name__}: {error}"
+    return state.message or state.name
+
+
+def _chain_keys(name: str, plan: list[tuple[str, Any, dict]]) -> list[tuple]:
+    return [(name, *((s, json.dumps(c, sort_keys=True)) for s, _, c in plan[: i + 1])) for i in range(len(plan))]
+
+
+def _row(example: str, method: str, records: list[dict], cached: bool, error: str | None) -> dict:
+    row: dict[str, Any] = {"example": example, "method": method, "status": "ok" if error is None else f"failed: {error}"}
+    final = records[-1] if error is None else None
+    metric_keys = ("intersection_free", "intersecting_faces", "max_penetration", "min_distance", "region_gap_median",
+                   "region_gap_p90", "region_within_1pct", "accessory_gap_p10", "base_self_intersecting")
+    for key in metric_keys:
+        row[key] = final["metrics"].get(key) if final else None
+    row["seconds"] = sum(r["seconds"] for r in records) if final else None
+    for record in records:
+        row[f"seconds_{record['stage']}"] = record["seconds"]
+    row["note"] = "; ".join(f"{r['stage']} not run: {r['info']['skipped']}" for r in records if r["info"].get("skipped"))
+    row["cached"] = cached
+    row["result_dir"] = final["dir"] if final else None
+    return row
+
+
+SCORES = ("clip_score", "clip_iqa", "vqa_score")
+
+
+def _add_scores(row: dict, evaluation: dict | None, error: str | None) -> None:
+    scores = (evaluation or {}).get("scores", {})
+    for name in SCORES:
+        row[name] = scores.get(name)
+        row[f"{name}_mean"] = scores.get(f"{name}_mean")
+    notes = dict(scores.get("notes", {}))
+    if error:
+        notes = {name: f"not computed: evaluation failed ({error})" for name in SCORES}
+    row["semantic_notes"] = "; ".join(f"{k}: {v}" for k, v in sorted(notes.items()))
+    row["renders"] = ";".join(evaluation["renders"]) if evaluation else ""
+    row["seconds_evaluation"] = evaluation["seconds"] if evaluation else None
+
+
+@flow(name="benchmark")
+def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]:
+    """Run, evaluate and tabulate every example x method; write the outputs to ``output_dir``."""
+    from evaluation.report import write_report
+    from evaluation.tables import write_tables
+
+    tic = time.perf_counter()
+    store, progress, out = cfg["store_dir"], cfg["progress"], Path(output_dir)
+    unknown = sorted(set(cfg["methods"]) - set(METHODS))
+    if unknown:
+        raise ValueError(f"unknown methods {unknown}; choose from {list(METHODS)}")
+    examples: dict[str, dict] = {}
+    for folder in example_dirs:
+        spec = read_example_spec(folder)
+        name = Path(folder).name if Path(folder).name not in examples else f"{Path(folder).name}_{len(examples)}"
+        examples[name] = {
+            "spec": spec,
+            "example": {"dir": str(spec.root), "fingerprint": spec.fingerprint(),
+                        "band_ratio": cfg["region"]["band_ratio"], "min_mean_normal": cfg["region"]["min_mean_normal"]},
+        }
+
+    # 1. every stage chain and baseline, submitted to the task runner (shared prefixes once)
+    runs, plans = Runs(), {}
+    for name, item in examples.items():
+        for method in cfg["methods"]:
+            if method in BASELINES:
+                key = (name, method)
+                runs.submit(key, baseline_registration.with_options(name=method), item["example"], None,
+                            {**cfg["baseline"], "method": method}, store, progress)
+                plans[name, method] = [key]
+                continue
+            keys, upstream = _chain_keys(name, stage_plan(method, cfg)), None
+            for key, (_, stage_task, stage_cfg) in zip(keys, stage_plan(method, cfg), strict=True):
+                upstream = runs.submit(key, stage_task, item["example"], upstream, stage_cfg, store, progress)
+            plans[name, method] = keys
+    rows, records_of = {}, {}
+    with tqdm(total=len(plans), desc="benchmark: runs", disable=not progress) as bar:
+        for (name, method), keys in plans.items():
+            resolved = [runs.resolve(key, record_is_complete) for key in keys]
+            error = next((e for _, _, e in resolved if e), None)
+            records = [r for r, _, _ in resolved if r is not None]
+            rows[name, method] = _row(name, method, records, all(c for _, c, _ in resolved), error)
+            records_of[name, method] = records if error is None else None
+            log.info("%s / %s: %s (%s)", name, method, rows[name, method]["status"],
+                     "cached" if rows[name, method]["cached"] else "ran")
+            bar.update()
+
+    # 2. evaluation of every result (renders + semantic scores), one run per distinct result
+    evaluations = Runs()
+    for (name, _method), records in records_of.items():
+        if records:
+            text = prompt_text(examples[name]["spec"], cfg["evaluation"]["prompt"])
+            evaluations.submit((name, records[-1]["key"]), evaluate_result, examples[name]["example"], records[-1],
+                               text, cfg["evaluation"], store)
+    with tqdm(total=len(rows), desc="benchmark: evaluation", disable=not progress) as bar:
+        for (name, method), row in rows.items():
+            records = records_of[name, method]
+            evaluation, error = None, row["status"] if not records else None
+            if records:
+                evaluation, cached, error = evaluations.resolve((name, records[-1]["key"]), evaluation_is_complete)
+                row["cached"] = row["cached"] and cached
+            _add_scores(row, evaluation, error)
+            bar.update()
+
+    # 3. outputs: results table, paper tables, report, compose's output contract for `export`
+    out.mkdir(parents=True, exist_ok=True)
+    for (name, method), records in records_of.items():
+        if records and method in cfg["export"]:
+            cached = {r["stage"]: rows[name, method]["cached"] for r in records}
+            export_outputs(examples[name]["example"], {r["stage"]: r for r in records}, cached,
+                           str(out / "examples" / name / method), rows[name, method]["seconds"])
+    table = write_results(list(rows.values()), out)
+    write_tables(table, out / "tables.md", cfg)
+    if cfg["report"]:
+        write_report(table, out, cfg)
+    summary = {"rows": len(table), "all_cached": bool(table["cached"].all()), "seconds": time.perf_counter() - tic}
+    write_json(out / "benchmark.json", {**summary, "examples": list(examples), "methods": cfg["methods"]})
+    log.info("benchmark: %d rows in %.1f s (all cached: %s) -> %s", summary["rows"], summary["seconds"],
+             summary["all_cached"], out)
+    return list(rows.values())
+
+
+def write_results(rows: list[dict], out: Path) -> Any:
+    """results.csv and results.parquet (one row per example x method), written atomically."""
+    import pandas as pd
+
+    from meshon.io.atomic import atomic_write
+
+    table = pd.DataFrame(rows)
+    atomic_write(out / "results.csv", lambda p: table.to_csv(p, index=False))
+    atomic_write(out / "results.parquet", lambda p: table.to_parquet(p, index=False))
+    return table
+
+
+def run_benchmark(example_dirs: list[Path], cfg: dict, output_dir: Path) -> list[dict]:
+    """Run the flow with the configured task runner; Prefect's cache records under ``cfg['store_dir']``."""
+    store = Path(cfg["store_dir"]).resolve()
+    configured = benchmark.with_options(task_runner=make_task_runner(cfg["task_runner"]))
+    with temporary_settings(updates={PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect")}):
+        return configured([str(d) for d in example_dirs], {**cfg, "store_dir": str(store)}, str(output_dir.resolve()))
+
+
+@hydra.main(config_path="../conf", config_name="benchmark", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    example_dirs = read_dataset(cfg.dataset, cfg.dataset_file)
+    output_dir = Path(cfg.output_dir or HydraConfig.get().runtime.output_dir)
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    run_benchmark(example_dirs, plain, output_dir)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,91 @@
+"""Aggregate a Hydra sweep of the benchmark into one table (a row per swept value).
+
+Runs automatically at the end of ``python -m flows.benchmark --multirun ...`` (the Hydra callback
+in ``conf/benchmark.yaml``), or by hand on any sweep folder:
+
+    python -m flows.sweep multirun/benchmark/2026-12-13/10-00-00-000000
+
+Writes ``sweep_results.csv`` (every job's results.csv, with a column per overridden parameter)
+and ``sweep_summary.md`` / ``.csv`` (one row per job: the overrides and the mean metrics of one
+method over the examples; ``ours`` by default).
+"""
+
+import argparse
+import logging
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+from hydra.experimental.callback import Callback
+
+from evaluation.tables import markdown
+from meshon.io.atomic import atomic_write, write_text
+
+log = logging.getLogger("meshon.flows")
+
+SUMMARY = ("intersecting_faces", "max_penetration", "region_gap_median", "region_gap_p90", "region_within_1pct",
+           "clip_score", "clip_iqa", "vqa_score", "seconds")
+
+
+def _value(text: str) -> Any:
+    """An override's value as YAML reads it (0.01 -> float), lists and dicts kept as their text."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    return value if isinstance(value, str | int | float | bool) or value is None else text
+
+
+def _overrides(job: Path) -> dict[str, Any]:
+    path = job / ".hydra" / "overrides.yaml"
+    items = yaml.safe_load(path.read_text()) if path.is_file() else []
+    return {key: _value(value) for key, value in (item.split("=", 1) for item in items or [] if "=" in item)}
+
+
+def aggregate_sweep(sweep_dir: str | Path, method: str = "ours") -> pd.DataFrame:
+    """Concatenate the jobs' results under ``sweep_dir`` and summarize ``method`` per job."""
+    sweep_dir = Path(sweep_dir)
+    jobs = sorted((p.parent for p in sweep_dir.glob("*/results.csv")), key=lambda p: (len(p.name), p.name))
+    if not jobs:
+        raise FileNotFoundError(f"{sweep_dir}: no <job>/results.csv (is this a benchmark sweep folder?)")
+    frames, summary = [], []
+    for job in jobs:
+        overrides = _overrides(job)
+        results = pd.read_csv(job / "results.csv")
+        frames.append(results.assign(job=job.name, **{f"override.{k}": v for k, v in overrides.items()}))
+        chosen = results[(results["method"] == method) & (results["status"] == "ok")]
+        means = {k: pd.to_numeric(chosen[k], errors="coerce").mean() for k in SUMMARY if k in chosen}
+        summary.append({"job": job.name, **overrides, "examples": len(chosen), **means})
+    everything, table = pd.concat(frames, ignore_index=True), pd.DataFrame(summary)
+    atomic_write(sweep_dir / "sweep_results.csv", lambda p: everything.to_csv(p, index=False))
+    atomic_write(sweep_dir / "sweep_summary.csv", lambda p: table.to_csv(p, index=False))
+    cells = [[("n/c" if pd.isna(v) else f"{v:.4g}") if isinstance(v, float) else v for v in row]
+             for row in table.itertuples(index=False)]
+    write_text(sweep_dir / "sweep_summary.md",
+               f"# Sweep {sweep_dir.name}: method `{method}`, means over examples\n\n"
+               + markdown(list(table.columns), cells) + "\n")
+    log.info("sweep: %d job(s) aggregated into %s", len(jobs), sweep_dir / "sweep_summary.md")
+    return table
+
+
+class AggregateSweep(Callback):
+    """Hydra callback: aggregate the benchmark's multirun once every job is done."""
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        sweep_dir = Path(config.hydra.sweep.dir)
+        if any(sweep_dir.glob("*/results.csv")):
+            aggregate_sweep(sweep_dir)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep_dir")
+    parser.add_argument("--method", default="ours")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO)
+    aggregate_sweep(args.sweep_dir, args.method)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""The benchmark flow: every example x method evaluated and tabulated, fully cached on a re-run, resumable; sweeps."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from prefect.testing.utilities import prefect_test_harness
+
+from evaluation.tables import paper_tables
+from flows.benchmark import read_dataset, run_benchmark, stage_plan
+from flows.sweep import aggregate_sweep
+from meshon.errors import InputError
+from tests.conftest import EXAMPLES, REPO
+from tests.test_flow import FAST
+from tests.test_semantic import offline, tiny_clip, tiny_llava  # noqa: F401 - fixtures
+
+METHODS = ["ours", "step2", "step4", "best_icp", "ransac_fgr"]
+REQUIRED = ("example", "method", "intersecting_faces", "max_penetration", "region_gap_median", "region_gap_p90",
+            "region_within_1pct", "clip_score", "clip_iqa", "vqa_score", "seconds")
+
+
+@pytest.fixture(scope="module")
+def prefect_server():
+    with prefect_test_harness(server_startup_timeout=120):
+        yield
+
+
+def benchmark_config(tmp_path: Path, *overrides: str) -> dict:
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("benchmark", overrides=[*FAST, f"store_dir={tmp_path / 'store'}", "baseline.initializations=3",
+                                              "evaluation.render.width=64", "evaluation.render.height=64", *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+def artifact_dirs(store: Path) -> set[Path]:
+    return {p for kind in ("stages", "evaluations") for p in (store / kind).glob("*/*" if kind == "stages" else "*")}
+
+
+def test_benchmark_tables_report_cache_and_resume(tmp_path, prefect_server, tiny_clip, tiny_llava):  # noqa: F811
+    models = [f"evaluation.semantic.clip.model={tiny_clip[0]}", f"evaluation.semantic.clip_iqa.model={tiny_clip[0]}",
+              f"evaluation.semantic.vqa.model={tiny_llava[0]}"]
+    cfg = benchmark_config(tmp_path, f"methods=[{','.join(METHODS)}]", *models)
+    rows = run_benchmark([EXAMPLES / "torus_capsule"], cfg, tmp_path / "run1")
+    out = tmp_path / "run1"
+    table = pd.read_csv(out / "results.csv")
+    assert list(table["method"]) == METHODS and set(REQUIRED) <= set(table.columns)
+    assert pd.read_parquet(out / "results.parquet").shape == table.shape
+    ours = table.set_index("method").loc["ours"]
+    assert ours["intersecting_faces"] == 0 and bool(ours["intersection_free"])
+    assert table["status"].eq("ok").all() and not table["cached"].any()
+    assert table["clip_score"].between(0, 1).all() and table["clip_iqa"].between(0, 1).all()
+    assert table["vqa_score"].between(0, 100).all()
+    assert table["intersecting_faces"].ge(0).all() and table["seconds"].gt(0).all()
+    assert len(rows) == len(METHODS)
+    tables = (out / "tables.md").read_text()
+    for heading in ("## Alignment baselines", "## Ablation study", "## Penetration statistics", "Best ICP", "RANSAC+FGR"):
+        assert heading in tables
+    report = (out / "report.html").read_text()
+    assert "<img src='renders/torus_capsule/ours_0.png'" in report and (out / "renders/torus_capsule/ours_3.png").is_file()
+    assert (out / "plots" / "intersecting_faces.png").is_file()
+    for method in ("ours", "best_icp"):
+        for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json"):
+            assert (out / "examples" / "torus_capsule" / method / name).is_file(), (method, name)
+
+    store = tmp_path / "store"
+    before = artifact_dirs(store)
+    run_benchmark([EXAMPLES / "torus_capsule"], cfg, tmp_path / "run2")
+    again = pd.read_csv(tmp_path / "run2" / "results.csv")
+    assert again["cached"].all() and json.loads((tmp_path / "run2" / "benchmark.json").read_text())["all_cached"]
+    assert artifact_dirs(store) == before  # nothing recomputed
+    numeric = [c for c in REQUIRED if c not in ("example", "method")]
+    assert np.allclose(again[numeric].to_numpy(float), table[numeric].to_numpy(float), equal_nan=True)
+
+    # resume: an artifact deleted behind the cache's back is recomputed, the rest reused
+    lost = Path(table.set_index("method").loc["ours", "result_dir"])
+    shutil.rmtree(lost)
+    run_benchmark([EXAMPLES / "torus_capsule"], cfg, tmp_path / "run3")
+    third = pd.read_csv(tmp_path / "run3" / "results.csv")
+    assert (lost / "record.json").is_file()
+    assert not third.set_index("method").loc["ours", "cached"] and third.set_index("method").loc["best_icp", "cached"]
+
+
+def test_missing_weights_are_not_computed_in_the_tables(tmp_path):
+    rows = []
+    for method, faces in (("ours", 0), ("best_icp", 12), ("best_fgr", 30)):
+        rows.append({"example": "a", "method": method, "status": "ok", "intersecting_faces": faces,
+                     "max_penetration": faces / 1000, "clip_score": None, "clip_iqa": 0.5 + faces / 100,
+                     "vqa_score": None, "semantic_notes": "clip_score: not computed: no weights for X; "
+                     "vqa_score: not computed: disabled in config", "seconds": 1.0})
+    rows.append({**rows[0], "method": "step2", "status": "failed: ValueError: boom"})
+    text = paper_tables(pd.DataFrame(rows), {"ablation": "leave_one_out"})
+    baselines = text.split("## Alignment baselines")[1].split("##")[0]
+    assert "| CLIP (↑) | n/c¹ | n/c¹ | n/c¹ |" in baselines
+    assert "| Intersecting faces (↓) | 12 | 30 | **0** |" in baselines
+    assert "| CLIP-IQA (↑) | 0.62 | **0.8** | 0.5 |" in baselines
+    assert "no weights for X" in text and "disabled in config" in text
+    assert "failed²" in text.split("## Ablation study")[1] and "ValueError: boom" in text
+
+
+def test_dataset_files_and_ablation_plans(tmp_path):
+    assert [p.name for p in read_dataset("demo", None)][:1] == ["hat_head_makehuman"]
+    with pytest.raises(InputError, match="no such dataset file"):
+        read_dataset("nope", None)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("examples: [hat_head_makehuman, no_such_folder]\n")
+    with pytest.raises(InputError, match="no_such_folder"):
+        read_dataset(None, str(bad))
+    (tmp_path / "mine").mkdir()
+    shutil.copytree(EXAMPLES / "torus_capsule", tmp_path / "mine" / "ex")
+    good = tmp_path / "mine" / "set.yaml"
+    good.write_text("examples: [ex]\n")
+    assert read_dataset(None, str(good)) == [(tmp_path / "mine" / "ex").resolve()]
+
+    cfg = benchmark_config(tmp_path)
+    names = lambda method: [s for s, _, _ in stage_plan(method, cfg)]  # noqa: E731
+    assert names("ours") == ["init", "step1", "step2", "step3", "step4"]
+    assert names("step2") == ["init", "step1", "step3", "step4"]
+    assert stage_plan("step2", cfg)[2][2]["on_intersecting_start"] == "skip"
+    assert stage_plan("init", cfg)[0][2]["orientation"] == "input"
+    assert names("step4") == ["init", "step1", "step2", "step3"]
+    assert [s for s, _, _ in stage_plan("step1", {**cfg, "ablation": "cumulative"})] == ["init", "step1"]
+
+
+def test_a_two_value_sweep_gives_one_table_with_a_row_per_value(tmp_path):
+    dataset = tmp_path / "tiny.yaml"
+    dataset.write_text(f"examples: [{EXAMPLES / 'torus_capsule'}]\n")
+    sweep = tmp_path / "sweep"
+    env = {**os.environ, "PREFECT_HOME": str(tmp_path / "prefect_home"), "HF_HUB_OFFLINE": "1"}
+    command = [sys.executable, "-m", "flows.benchmark", "--multirun", f"dataset_file={dataset}", "methods=[ours]",
+               f"store_dir={tmp_path / 'store'}", f"hydra.sweep.dir={sweep}", "evaluation.semantic.enabled=false",
+               "evaluation.render.width=32", "evaluation.render.height=32", "report=false", "export=[]",
+               *FAST, "step3.barrier_h=0.005,0.01"]
+    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, timeout=400)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = pd.read_csv(sweep / "sweep_summary.csv")
+    assert sorted(summary["step3.barrier_h"]) == [0.005, 0.01] and summary["examples"].eq(1).all()
+    assert summary["intersecting_faces"].eq(0).all()
+    assert "step3.barrier_h" in (sweep / "sweep_summary.md").read_text()
+    assert len(pd.read_csv(sweep / "sweep_results.csv")) == 2
+    again = aggregate_sweep(sweep)  # by hand, the same table
+    assert again["step3.barrier_h"].tolist() == summary["step3.barrier_h"].tolist()
