@@ -7,7 +7,7 @@ STAMP := $(VENV)/.meshon-installed
 TORCH := torch==2.13.0
 DEB_PACKAGES := libusb-1.0-0 libgl1 libgomp1   # shared libraries the Open3D wheel links against
 
-.PHONY: help setup system-deps demo test test-all lint check-examples check-scenarios bench bench-distance bench-step4 clean
+.PHONY: help setup system-deps demo test test-all lint benchmark check-examples check-scenarios bench bench-distance bench-step4 clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -36,6 +36,9 @@ demo: $(STAMP)  ## fit the MakeHuman fedora on the MakeHuman head; outputs in ou
 
 test: $(STAMP)  ## the test suite (CPU, under 10 minutes)
 	$(BIN)/python -m pytest -q
+
+benchmark: $(STAMP)  ## every built-in example x every method (ours, ablation, 4 baselines): tables + report in outputs/benchmark/
+	$(BIN)/python -m flows.benchmark dataset=demo
 
 lint: $(STAMP)
 	$(BIN)/ruff check meshon tasks flows evaluation tests benchmarks data/scripts

@@ -159,17 +159,8 @@ def _add_scores(row: dict, evaluation: dict | None, error: str | None) -> None:
     row["seconds_evaluation"] = evaluation["seconds"] if evaluation else None
 
 
-@flow(name="benchmark")
-def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]:
-    """Run, evaluate and tabulate every example x method; write the outputs to ``output_dir``."""
-    from evaluation.report import write_report
-    from evaluation.tables import write_tables
-
-    tic = time.perf_counter()
-    store, progress, out = cfg["store_dir"], cfg["progress"], Path(output_dir)
-    unknown = sorted(set(cfg["methods"]) - set(METHODS))
-    if unknown:
-        raise ValueError(f"unknown methods {unknown}; choose from {list(METHODS)}")
+def _examples(example_dirs: list[str], cfg: dict) -> dict[str, dict]:
+    """Example name (folder name, made unique) -> parsed spec and the stage tasks' example dict."""
     examples: dict[str, dict] = {}
     for folder in example_dirs:
         spec = read_example_spec(folder)
@@ -179,8 +170,12 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
             "example": {"dir": str(spec.root), "fingerprint": spec.fingerprint(),
                         "band_ratio": cfg["region"]["band_ratio"], "min_mean_normal": cfg["region"]["min_mean_normal"]},
         }
+    return examples
 
-    # 1. every stage chain and baseline, submitted to the task runner (shared prefixes once)
+
+def _submit_methods(examples: dict[str, dict], cfg: dict) -> tuple[Runs, dict[tuple[str, str], list[tuple]]]:
+    """Submit every stage chain and baseline to the task runner; (runs, (example, method) -> run keys)."""
+    store, progress = cfg["store_dir"], cfg["progress"]
     runs, plans = Runs(), {}
     for name, item in examples.items():
         for method in cfg["methods"]:
@@ -190,12 +185,48 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
                             {**cfg["baseline"], "method": method}, store, progress)
                 plans[name, method] = [key]
                 continue
-            keys, upstream = _chain_keys(name, stage_plan(method, cfg)), None
-            for key, (_, stage_task, stage_cfg) in zip(keys, stage_plan(method, cfg), strict=True):
+            plan, upstream = stage_plan(method, cfg), None
+            for key, (_, stage_task, stage_cfg) in zip(_chain_keys(name, plan), plan, strict=True):
                 upstream = runs.submit(key, stage_task, item["example"], upstream, stage_cfg, store, progress)
-            plans[name, method] = keys
+            plans[name, method] = _chain_keys(name, plan)
+    return runs, plans
+
+
+def _evaluate(examples: dict[str, dict], rows: dict, records_of: dict, cfg: dict) -> None:
+    """Render and score every distinct result (one evaluation per result key); fill the rows' score columns."""
+    evaluations = Runs()
+    for (name, _method), records in records_of.items():
+        if records:
+            text = prompt_text(examples[name]["spec"], cfg["evaluation"]["prompt"])
+            evaluations.submit((name, records[-1]["key"]), evaluate_result, examples[name]["example"], records[-1],
+                               text, cfg["evaluation"], cfg["store_dir"])
+    with tqdm(total=len(rows), desc="benchmark: evaluation", disable=not cfg["progress"]) as bar:
+        for (name, method), row in rows.items():
+            records = records_of[name, method]
+            evaluation, error = None, row["status"] if not records else None
+            if records:
+                evaluation, cached, error = evaluations.resolve((name, records[-1]["key"]), evaluation_is_complete)
+                row["cached"] = row["cached"] and cached
+            _add_scores(row, evaluation, error)
+            bar.update()
+
+
+@flow(name="benchmark")
+def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]:
+    """Run, evaluate and tabulate every example x method; write the outputs to ``output_dir``."""
+    from evaluation.report import write_report
+    from evaluation.tables import write_tables
+
+    tic, out = time.perf_counter(), Path(output_dir)
+    unknown = sorted(set(cfg["methods"]) - set(METHODS))
+    if unknown:
+        raise ValueError(f"unknown methods {unknown}; choose from {list(METHODS)}")
+    examples = _examples(example_dirs, cfg)
+
+    # 1. every stage chain and baseline (shared chain prefixes run once)
+    runs, plans = _submit_methods(examples, cfg)
     rows, records_of = {}, {}
-    with tqdm(total=len(plans), desc="benchmark: runs", disable=not progress) as bar:
+    with tqdm(total=len(plans), desc="benchmark: runs", disable=not cfg["progress"]) as bar:
         for (name, method), keys in plans.items():
             resolved = [runs.resolve(key, record_is_complete) for key in keys]
             error = next((e for _, _, e in resolved if e), None)
@@ -206,24 +237,10 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
                      "cached" if rows[name, method]["cached"] else "ran")
             bar.update()
 
-    # 2. evaluation of every result (renders + semantic scores), one run per distinct result
-    evaluations = Runs()
-    for (name, _method), records in records_of.items():
-        if records:
-            text = prompt_text(examples[name]["spec"], cfg["evaluation"]["prompt"])
-            evaluations.submit((name, records[-1]["key"]), evaluate_result, examples[name]["example"], records[-1],
-                               text, cfg["evaluation"], store)
-    with tqdm(total=len(rows), desc="benchmark: evaluation", disable=not progress) as bar:
-        for (name, method), row in rows.items():
-            records = records_of[name, method]
-            evaluation, error = None, row["status"] if not records else None
-            if records:
-                evaluation, cached, error = evaluations.resolve((name, records[-1]["key"]), evaluation_is_complete)
-                row["cached"] = row["cached"] and cached
-            _add_scores(row, evaluation, error)
-            bar.update()
+    # 2. renders + semantic scores of every result
+    _evaluate(examples, rows, records_of, cfg)
 
-    # 3. outputs: results table, paper tables, report, compose's output contract for `export`
+    # 3. outputs: results table, paper tables, report, compose's output folder for `export`
     out.mkdir(parents=True, exist_ok=True)
     for (name, method), records in records_of.items():
         if records and method in cfg["export"]:

@@ -40,9 +40,28 @@ def test_benchmark_config_composes_with_every_section_and_launcher():
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = OmegaConf.to_container(compose("benchmark"), resolve=False)
         joblib = compose("benchmark", overrides=["hydra/launcher=joblib"], return_hydra_config=True)
+        slurm = compose("benchmark", overrides=["hydra/launcher=slurm"], return_hydra_config=True)
     assert set(cfg["baseline"]) | {"method"} == set(BaselineConfig.__dataclass_fields__)
     assert set(cfg["evaluation"]["render"]) == set(RenderConfig.__dataclass_fields__)
     assert cfg["baseline"]["initializations"] == 50 and cfg["baseline"]["icp_threshold"] == 5000.0  # the paper's
     assert cfg["baseline"]["voxel_size"] == 0.05 and cfg["baseline"]["distance_multiplier"] == 1.5
     assert cfg["evaluation"]["render"]["views"] == 4 and cfg["step3"] and cfg["step4"]  # compose's sections too
     assert "joblib" in joblib.hydra.launcher._target_.lower()
+    assert slurm.hydra.launcher._target_.endswith("SlurmLauncher") and slurm.hydra.launcher.cpus_per_task == 8
+
+
+def test_task_runner_from_config():
+    import importlib.util
+
+    import pytest
+    from prefect.task_runners import ThreadPoolTaskRunner
+
+    from flows.runners import make_task_runner
+
+    runner = make_task_runner({"name": "threads", "max_workers": 3})
+    assert isinstance(runner, ThreadPoolTaskRunner) and runner._max_workers == 3
+    with pytest.raises(ValueError, match="threads' or 'dask"):
+        make_task_runner({"name": "slurm"})
+    if importlib.util.find_spec("prefect_dask") is None:
+        with pytest.raises(ImportError, match=r"\[dask\]"):
+            make_task_runner({"name": "dask", "address": None, "n_workers": 2})
