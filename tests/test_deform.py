@@ -10,6 +10,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from evaluation.independent_check import ipc_intersects, vertices_inside
+from meshon.deform.bending import BendingRest, bending_energy, dihedral_change, hinges
 from meshon.deform.elastic import Step4Config, elastic_deform
 from meshon.deform.materials import Material, resolve_material
 from meshon.deform.neo_hookean import RestShape, lame_parameters, neo_hookean, strain_statistics
@@ -71,6 +72,62 @@ def test_neo_hookean_is_zero_at_rest_and_grows_under_stretch():
     assert abs(float(neo_hookean(torch.as_tensor(moved), shape, mu, lam))) < 1e-8  # rigid motions cost nothing
     stats = strain_statistics(rest * 1.1, shape)
     assert abs(stats["strain_max"] - 0.1) < 1e-9 and abs(stats["area_change"] - 0.21) < 1e-9
+
+
+def test_bending_is_zero_at_rest_and_under_rigid_motion_and_grows_with_a_fold():
+    square = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    ((i, j, k, m),) = hinges(faces).tolist()
+    assert {i, j} == {0, 2} and {k, m} == {1, 3}
+    assert any(list(np.roll(f, r)) == [i, j, k] for f in faces.tolist() for r in range(3))  # (i, j, k) is a face
+    rest = BendingRest(square, faces, 1e-12)
+
+    def folded(angle: float) -> torch.Tensor:  # vertex 3 rotated about the diagonal 0-2 by `angle`
+        axis = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+        r = trimesh.transformations.rotation_matrix(angle, axis)[:3, :3]
+        return torch.as_tensor(np.vstack([square[:3], r @ square[3]]))
+
+    energies = [float(bending_energy(folded(a), rest, 1e3, 0.3, 0.1)) for a in (0.0, 0.2, 0.4)]
+    assert abs(energies[0]) < 1e-12 and 0 < energies[1] < energies[2]
+    assert energies[2] / energies[1] == pytest.approx(4.0, rel=1e-6)  # quadratic in the angle change
+    # E t^2 / (24 (1 - nu^2)) * 3 |e|^2 / A * dtheta^2, |e|^2 = 2, A = 1
+    assert energies[1] == pytest.approx(1e3 * 0.01 / (24 * 0.91) * 6.0 * 0.2**2, rel=1e-9)
+    assert float(bending_energy(folded(0.2), rest, 1e3, 0.3, 0.0)) == 0.0  # thickness 0: membrane only
+
+    sphere = trimesh.creation.icosphere(2)
+    curved = BendingRest(np.asarray(sphere.vertices), np.asarray(sphere.faces), 1e-12)
+    moved = sphere.vertices @ trimesh.transformations.rotation_matrix(0.7, [1, 2, 3])[:3, :3].T + 5.0
+    assert abs(float(bending_energy(torch.as_tensor(moved), curved, 1e3, 0.3, 0.1))) < 1e-9
+    assert len(curved.hinge) == len(sphere.edges_unique)  # closed mesh: every edge is a hinge
+    flipped = BendingRest(np.asarray(sphere.vertices), np.asarray(sphere.faces)[:, ::-1], 1e-12)
+    assert abs(float(bending_energy(torch.as_tensor(moved), flipped, 1e3, 0.3, 0.1))) < 1e-9
+
+
+def test_a_soft_shell_does_not_crumple_onto_the_base(cfg):
+    """An open dome over a smaller ellipsoid, pulled by the proximity loss: bending keeps it smooth."""
+    head = trimesh.creation.icosphere(3, 1.0)
+    head.vertices *= [1.0, 0.8, 1.0]
+    dome = trimesh.creation.icosphere(3, 1.15)
+    keep = dome.triangles_center[:, 1] > 0.1
+    dome = trimesh.Trimesh(dome.vertices, dome.faces[keep])
+    dome.remove_unreferenced_vertices()
+    region = np.flatnonzero(head.triangles_center[:, 1] > 0.3)
+    problem = problem_of(head, dome, region)
+    pose = problem.frames.matrix_to_pose(np.eye(4))
+    results = {t: elastic_deform(problem, pose, Material(1e3, 0.3, "test"),
+                                 Step4Config(**{**cfg, "iterations": 60, "thickness": t}), progress=False)
+               for t in (0.0, 0.1)}
+    rest = pose.apply(problem.accessory_vertices)
+    hinge_rest = BendingRest(rest, problem.accessory_faces, 1e-12)
+    curvature_change, sharpest_fold = {}, {}
+    for t, result in results.items():
+        x = torch.as_tensor(result.vertices)
+        curvature_change[t] = float(bending_energy(x, hinge_rest, 1.0, 0.0, 1.0))
+        sharpest_fold[t] = float(dihedral_change(x, hinge_rest).abs().max())
+        assert pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())["intersection_free"]
+    # with the shell's bending rigidity: far less change of curvature and no sharp fold
+    assert curvature_change[0.1] < 0.5 * curvature_change[0.0]
+    assert sharpest_fold[0.1] < 0.5 * sharpest_fold[0.0]
 
 
 def test_zero_area_faces_give_finite_values():

@@ -8,7 +8,8 @@ proximity_threshold: 0.1     # l, region units (paper: 0.01 in its unstated unit
 barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # w_p
 barrier_weight: 1.0          # kappa of the IPC barrier
-elastic_weight: 1.0e-2       # lambda_e on the neo-Hookean energy (area-weighted, region units^2)
+elastic_weight: 1.0e-2       # lambda_e on the neo-Hookean energy (area-weighted, region units^2) and the bending energy
+thickness: 0.02              # shell thickness t of the bending energy E t^2/(24(1-nu^2)) sum (dtheta)^2 3|e|^2/A, region units; 0 = membrane only (not in the paper: without it soft shells crumple)
 sds_weight: 0.0              # lambda_SDS: diffusion guidance (a later stage; 0 = off)
 rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)
 ipc_margin: 0.015            # base faces this close to the accessory enter the collision mesh, region units (> barrier_h)

@@ -3,12 +3,14 @@
 The parameters are per-face Jacobians J (F, 3, 3), initialised from the Step-3 shape (the rest
 shape); vertices come from the Poisson solve X = P(J) (:mod:`meshon.deform.poisson`). The loss
 
-    L = w_p L_p(X; l = 0.01) + kappa L_IPC(X) + lambda_e E_NH(X) + lambda_SDS L_SDS(X)
+    L = w_p L_p(X; l = 0.01) + kappa L_IPC(X) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
 
 is minimized with Adam. L_p is the masked two-sided proximity; the region -> accessory pairs
 (nearest triangle and barycentric weights on the deforming accessory) are recomputed every
 ``rebuild_every`` iterations and evaluated on the current vertices in between; accessory ->
-region pairs use the static region BVH every iteration. L_IPC is the full IPC barrier (ipctk).
+region pairs use the static region BVH every iteration. L_IPC is the full IPC barrier (ipctk). E_bend (:mod:`meshon.deform.bending`, not in the paper)
+gives the shell the bending rigidity of its thickness, without which the membrane energy lets a
+soft accessory crumple.
 Because X is linear in J, a step of J moves every vertex along a straight line, so the
 continuous collision step bound of ipctk is exact for it: the step is cut to a fraction of the
 collision-free step size, then the new shape must pass the exact intersection test (else the
@@ -27,6 +29,7 @@ from tqdm import tqdm
 
 from meshon.contact.ccd import ContinuousCollision
 from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.deform.bending import BendingRest, bending_energy
 from meshon.deform.materials import Material
 from meshon.deform.neo_hookean import RestShape, lame_parameters, neo_hookean, strain_statistics
 from meshon.deform.poisson import PoissonSystem, poisson_solve
@@ -53,7 +56,8 @@ class Step4Config:
     barrier_h: float  # h, region units (paper: 0.01)
     proximity_weight: float  # w_p
     barrier_weight: float  # kappa
-    elastic_weight: float  # lambda_e
+    elastic_weight: float  # lambda_e (on the neo-Hookean membrane and the bending energy)
+    thickness: float  # shell thickness t of the bending energy, region units (0: membrane only)
     sds_weight: float  # lambda_SDS (0: no diffusion guidance)
     rebuild_every: int  # iterations between rebuilds of the accessory distance structure (paper: 20)
     ipc_margin: float  # base faces this close to the accessory enter the collision mesh, region units
@@ -89,6 +93,7 @@ def elastic_deform(
         raise ValueError("step4 needs an intersection-free start (the Step 3 output)")
     system = PoissonSystem(rest, faces, cfg.area_floor)
     shape = RestShape(rest, faces, cfg.area_floor)
+    hinges = BendingRest(rest, faces, cfg.area_floor)
     if shape.degenerate:
         log.warning("step4: %d zero-area accessory faces regularized (area floor %g)", shape.degenerate, cfg.area_floor)
     mu, lam = lame_parameters(material.young, material.poisson)
@@ -118,6 +123,7 @@ def elastic_deform(
             "proximity": proximity_loss(acc_sq, region_sq, threshold),
             "barrier": barrier(x, distance_to(xd)),
             "elastic": neo_hookean(x, shape, mu, lam),
+            "bending": bending_energy(x, hinges, material.young, material.poisson, cfg.thickness),
         }
         if guidance is not None and cfg.sds_weight > 0:
             terms["sds"] = guidance(x, faces)
@@ -125,9 +131,10 @@ def elastic_deform(
 
     def total(terms: dict[str, torch.Tensor]) -> torch.Tensor:
         return (cfg.proximity_weight * terms["proximity"] + cfg.barrier_weight * terms["barrier"]
-                + cfg.elastic_weight * terms["elastic"] + cfg.sds_weight * terms.get("sds", 0.0))
+                + cfg.elastic_weight * (terms["elastic"] + terms["bending"]) + cfg.sds_weight * terms.get("sds", 0.0))
 
-    history: dict[str, list[float]] = {"loss": [], "proximity": [], "barrier": [], "elastic": [], "step": []}
+    history: dict[str, list[float]] = {"loss": [], "proximity": [], "barrier": [], "elastic": [], "bending": [],
+                                       "step": []}
     x_now = rest.copy()
     best = (float("inf"), x_now.copy())
     rejected = 0
@@ -141,7 +148,7 @@ def elastic_deform(
         loss = total(terms)
         loss.backward()
         value = float(loss.detach())
-        for key in ("proximity", "barrier", "elastic"):
+        for key in ("proximity", "barrier", "elastic", "bending"):
             history[key].append(float(terms[key].detach()))
         history["loss"].append(value)
         if value < best[0]:
@@ -178,6 +185,7 @@ def elastic_deform(
         "final_loss": best[0],
         "final_proximity": float(final_terms["proximity"]),
         "final_elastic": float(final_terms["elastic"]),
+        "final_bending": float(final_terms["bending"]),
         "rejected_steps": rejected,
         "young": material.young,
         "poisson": material.poisson,
