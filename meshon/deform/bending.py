@@ -28,7 +28,7 @@ def hinges(faces: np.ndarray) -> np.ndarray:
     keys = lo * n + hi
     order = np.argsort(keys, kind="stable")
     keys, directed = keys[order], directed[order]
-    unique, start, count = np.unique(keys, return_index=True, return_counts=True)
+    _, start, count = np.unique(keys, return_index=True, return_counts=True)
     pairs = start[count == 2]
     first, second = directed[pairs], directed[pairs + 1]
     return np.column_stack([first[:, 0], first[:, 1], first[:, 2], second[:, 2]])
@@ -36,14 +36,12 @@ def hinges(faces: np.ndarray) -> np.ndarray:
 
 def _dihedral_terms(x: torch.Tensor, hinge: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(sin theta, cos theta) (H,) of the angle between the two face normals of each hinge."""
-    xi, xj, xk, xl = (x[hinge[:, c]] for c in range(4))
+    xi, xj, xk, xl = x[hinge.reshape(-1)].reshape(-1, 4, 3).unbind(1)
     e = xj - xi
     n1 = torch.linalg.cross(e, xk - xi)  # face (i, j, k)
     n2 = torch.linalg.cross(xl - xi, e)  # face (j, i, l), oriented like face 1 when consistent
-    n1 = n1 / n1.norm(dim=1, keepdim=True).clamp_min(1e-30)
-    n2 = n2 / n2.norm(dim=1, keepdim=True).clamp_min(1e-30)
-    unit_e = e / e.norm(dim=1, keepdim=True).clamp_min(1e-30)
-    return (torch.linalg.cross(n1, n2) * unit_e).sum(1), (n1 * n2).sum(1)
+    scale = (n1.norm(dim=1) * n2.norm(dim=1)).clamp_min(1e-30)
+    return (torch.linalg.cross(n1, n2) * e).sum(1) / (scale * e.norm(dim=1).clamp_min(1e-30)), (n1 * n2).sum(1) / scale
 
 
 class BendingRest:
@@ -72,6 +70,5 @@ def bending_energy(x: torch.Tensor, rest: BendingRest, young: float, poisson: fl
     """E t^2 / (24 (1 - nu^2)) * sum_e w_e (theta_e - theta_e^0)^2 of deformed vertices x (V, 3)."""
     if len(rest.hinge) == 0 or thickness == 0:
         return x.sum() * 0.0
-    change = dihedral_change(x, rest)
     rigidity = young * thickness**2 / (24.0 * (1.0 - poisson**2))
-    return rigidity * (rest.weight * change**2).sum()
+    return rigidity * (rest.weight * dihedral_change(x, rest) ** 2).sum()
