@@ -21,15 +21,6 @@ from typing import Any
 import numpy as np
 import torch
 
-# Used only where the config leaves a key out; conf/ is where these are meant to be set.
-DEFAULT_DEVICE = "cpu"
-DEFAULT_CLIP_MODEL = "openai/clip-vit-base-patch32"
-DEFAULT_IQA_PROMPTS: tuple[str, ...] = ("quality",)
-DEFAULT_VQA_MODEL = "llava-hf/llava-interleave-qwen-0.5b-hf"
-DEFAULT_VQA_QUESTION = 'Does this figure show "{text}"? Please answer yes or no.'
-DEFAULT_VQA_TEMPLATE = "USER: <image>\n{question} ASSISTANT:"
-DEFAULT_VQA_ANSWER = "Yes"
-
 # Reporting conventions, not tunables: torchmetrics' CLIPScore is 100 * cosine and the paper reports the cosine;
 # the VQAScore paper reports the probability in percent.
 TORCHMETRICS_CLIP_SCALE = 100.0
@@ -218,10 +209,10 @@ def vqa_scores(images: Sequence[np.ndarray], text: str, ref: str, device: str, v
     from PIL import Image
 
     model, processor = load_vqa(ref, device)
-    question = vqa_cfg.get("question", DEFAULT_VQA_QUESTION).format(text=text)
-    prompt = vqa_prompt(processor, question, vqa_cfg.get("prompt_template", DEFAULT_VQA_TEMPLATE))
+    question = vqa_cfg["question"].format(text=text)
+    prompt = vqa_prompt(processor, question, vqa_cfg["prompt_template"])
     tokenizer = getattr(processor, "tokenizer", processor)
-    answer = vqa_cfg.get("answer", DEFAULT_VQA_ANSWER)
+    answer = vqa_cfg["answer"]
     answer_ids = tokenizer(answer, add_special_tokens=False)["input_ids"]
     if not answer_ids:
         raise ValueError(f"the answer {answer!r} tokenizes to nothing")
@@ -245,19 +236,17 @@ def semantic_scores(images: list[np.ndarray], text: str, cfg: dict) -> dict:
     if not images:
         raise ValueError("semantic_scores needs at least one image")
     views = [_rgb(image) for image in images]
-    device = str(cfg.get("device") or DEFAULT_DEVICE)
+    device = str(cfg["device"])
 
-    def section(name: str, default_model: str) -> tuple[dict, str | None]:
-        """A metric's config and model ref; a null section or model disables the metric."""
-        sub = cfg.get(name, {})
-        if sub is None:
-            return {}, None
-        return sub, sub.get("model", default_model)
+    def section(name: str) -> tuple[dict, str | None]:
+        """A metric's config (``conf/evaluation``: ``semantic.<name>``) and model ref; a null section or model disables it."""
+        sub = cfg.get(name)
+        return (sub, sub["model"]) if sub else ({}, None)
 
-    _, clip_ref = section("clip", DEFAULT_CLIP_MODEL)
-    iqa_cfg, iqa_ref = section("clip_iqa", DEFAULT_CLIP_MODEL)
-    vqa_cfg, vqa_ref = section("vqa", DEFAULT_VQA_MODEL)
-    iqa_prompts = iqa_cfg.get("prompts", DEFAULT_IQA_PROMPTS)
+    _, clip_ref = section("clip")
+    iqa_cfg, iqa_ref = section("clip_iqa")
+    vqa_cfg, vqa_ref = section("vqa")
+    iqa_prompts = iqa_cfg.get("prompts")
     runs: dict[str, tuple[str | None, Callable[[str], list[float]]]] = {
         "clip_score": (clip_ref, lambda ref: clip_scores(views, text, ref, device)),
         "clip_iqa": (iqa_ref, lambda ref: clip_iqa_scores(views, ref, device, iqa_prompts)),

@@ -171,12 +171,16 @@ def tiny_llava(tmp_path_factory):
 
 
 def config(clip=None, iqa=None, vqa=None, prompts=("quality",)) -> dict:
-    return {
-        "device": "cpu",
-        "clip": {"model": None if clip is None else str(clip)},
-        "clip_iqa": {"model": None if iqa is None else str(iqa), "prompts": list(prompts)},
-        "vqa": {"model": None if vqa is None else str(vqa)},
-    }
+    """conf/evaluation's semantic section with the given model refs (None: disabled)."""
+    import yaml
+
+    from tests.conftest import REPO
+
+    semantic = yaml.safe_load((REPO / "conf" / "evaluation" / "default.yaml").read_text())["semantic"]
+    semantic["clip"]["model"] = None if clip is None else str(clip)
+    semantic["clip_iqa"].update(model=None if iqa is None else str(iqa), prompts=list(prompts))
+    semantic["vqa"]["model"] = None if vqa is None else str(vqa)
+    return semantic
 
 
 def unit(x: torch.Tensor) -> torch.Tensor:
@@ -259,7 +263,9 @@ def test_vqa_score_is_the_yes_probability(tiny_llava, views):
     assert all(0 <= v <= 100 for v in scores["vqa_score_views"])
     assert len(set(np.round(scores["vqa_score_views"], 6))) > 1, "views must score differently"
     # another answer token gives another probability: the configured answer is the one read
-    no = semantic_scores(views, TEXT, {"vqa": {"model": str(plain), "answer": "No"}})
+    answer_no = config(vqa=plain)
+    answer_no["vqa"]["answer"] = "No"
+    no = semantic_scores(views, TEXT, answer_no)
     assert no["vqa_score_views"] != pytest.approx(scores["vqa_score_views"], abs=1e-4)
 
 
@@ -301,7 +307,7 @@ def test_missing_weights_are_reported_not_invented(views):
         assert scores[name] is None and scores[f"{name}_mean"] is None and scores[f"{name}_views"] is None
         assert f"not computed: no weights for {ref}" in scores["notes"][name]
     assert scores["clip_iqa"] is None and "disabled" in scores["notes"]["clip_iqa"]
-    null_section = semantic_scores(views, TEXT, {"clip": None, "clip_iqa": None, "vqa": None})
+    null_section = semantic_scores(views, TEXT, {"device": "cpu", "clip": None, "clip_iqa": None, "vqa": None})
     assert all("disabled" in note for note in null_section["notes"].values()) and len(null_section["notes"]) == 3
     for loader in (load_clip, load_vqa):
         with pytest.raises(WeightsMissing, match="download") as error:
