@@ -6,8 +6,8 @@ in ``conf/benchmark.yaml``), or by hand on any sweep folder:
     python -m flows.sweep multirun/benchmark/2026-12-13/10-00-00-000000
 
 Writes ``sweep_results.csv`` (every job's results.csv, with a column per overridden parameter)
-and ``sweep_summary.md`` / ``.csv`` (one row per job: the overrides and the mean metrics of one
-method over the examples; ``ours`` by default).
+and ``sweep_summary.md`` / ``.csv`` (one row per job: the overrides that vary across the jobs and
+the mean metrics of one method over the examples; ``ours`` by default).
 """
 
 import argparse
@@ -58,6 +58,9 @@ def aggregate_sweep(sweep_dir: str | Path, method: str = "ours") -> pd.DataFrame
         means = {k: pd.to_numeric(chosen[k], errors="coerce").mean() for k in SUMMARY if k in chosen}
         summary.append({"job": job.name, **overrides, "examples": len(chosen), **means})
     everything, table = pd.concat(frames, ignore_index=True), pd.DataFrame(summary)
+    overridden = {k for job in jobs for k in _overrides(job)}
+    constant = [k for k in overridden if len(jobs) > 1 and table[k].astype(str).nunique() == 1]
+    table = table.drop(columns=constant)  # the summary shows what the sweep varied; sweep_results.csv keeps all
     atomic_write(sweep_dir / "sweep_results.csv", lambda p: everything.to_csv(p, index=False))
     atomic_write(sweep_dir / "sweep_summary.csv", lambda p: table.to_csv(p, index=False))
     cells = [[("n/c" if pd.isna(v) else f"{v:.4g}") if isinstance(v, float) else v for v in row]
