@@ -60,7 +60,7 @@ def write_report(table: pd.DataFrame, out: Path, cfg: dict) -> Path:
              "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin:1em 0}"
              "td,th{border:1px solid #ccc;padding:3px 8px;text-align:center}img{display:block}"
              ".renders td{vertical-align:top;font-size:small}</style></head><body>",
-             markdown_it.MarkdownIt("commonmark").enable("table").render(paper_tables(table, cfg))]
+             markdown_it.MarkdownIt("commonmark", {"html": False}).enable("table").render(paper_tables(table, cfg))]
     parts.append("<h2>Plots</h2>")
     for column, label in PLOTS:
         if column in table and _plot(table, column, label, out / "plots" / f"{column}.png"):

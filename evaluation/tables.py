@@ -67,6 +67,9 @@ def _metric_table(table: pd.DataFrame, methods: tuple[str, ...], metrics: tuple)
                 text = f"**{text}**"
             cells.append(text)
         rows.append([label, *cells])
+    # the means of a method cover only its completed examples: say how many
+    counts = [int((ok["method"] == m).sum()) for m in methods]
+    rows.append(["Examples (n)", *counts])
     return markdown(["Metric", *(LABELS[m] for m in methods)], rows), notes, failures
 
 
@@ -83,7 +86,7 @@ def paper_tables(table: pd.DataFrame, cfg: dict) -> str:
     ablation = {"leave_one_out": "each column is the full pipeline *without* that stage (Init: the file's "
                 "orientation instead of the orientation search)", "cumulative": "each column is the pipeline "
                 "stopped after that stage"}[cfg["ablation"]]
-    parts, notes = [f"# Benchmark: {n} example(s), means over examples\n",
+    parts, notes = [f"# Benchmark: {n} example(s), means over the examples each method completed (n)\n",
                     "Semantic scores: best of the views per example; lengths relative to the base bounding-box "
                     "diagonal; seconds: compute time of the stages that produce the result.\n"], set()
     failures: set[str] = set()

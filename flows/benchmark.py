@@ -100,27 +100,31 @@ class Runs:
         """(result, cached, error) of a run; a result whose artifacts were deleted is recomputed."""
         call = self.calls[key]
         if "result" not in call:
-            future = call["future"]
-            future.wait()
-            state = future.state
-            if not state.is_completed():
-                call["result"], call["cached"], call["error"] = None, False, _reason(state)
+            state = _finished(call["future"])
+            if state.is_completed() and not complete(state.result()):  # artifacts deleted behind the cache's back
+                args = [a.result() if hasattr(a, "wait") else a for a in call["args"]]
+                state = _finished(call["task"].with_options(refresh_cache=True).submit(*args))
+            if state.is_completed():
+                call["result"], call["cached"], call["error"] = state.result(), state.name == "Cached", None
             else:
-                result, cached = future.result(), state.name == "Cached"
-                if not complete(result):  # artifacts deleted behind the cache's back
-                    args = [a.result() if hasattr(a, "wait") else a for a in call["args"]]
-                    result, cached = call["task"].with_options(refresh_cache=True)(*args), False
-                call["result"], call["cached"], call["error"] = result, cached, None
+                call["result"], call["cached"], call["error"] = None, False, _reason(state)
         return call["result"], call["cached"], call["error"]
 
 
+def _finished(future: Any) -> Any:
+    future.wait()
+    return future.state
+
+
 def _reason(state: Any) -> str:
-    """The exception message of a failed run (Prefect prefixes 'Task run encountered an exception ...')."""
+    """The exception message of a failed run, on one line (it goes into Markdown and HTML tables)."""
     try:
         state.result()
     except Exception as error:  # noqa: BLE001 - any failure of the task is reported, not raised
-        return f"{type(error).__name__}: {error}"
-    return state.message or state.name
+        text = f"{type(error).__name__}: {error}"
+    else:
+        text = state.message or state.name
+    return " ".join(text.split()).replace("|", "/")
 
 
 def _chain_keys(name: str, plan: list[tuple[str, Any, dict]]) -> list[tuple]:
@@ -164,7 +168,9 @@ def _examples(example_dirs: list[str], cfg: dict) -> dict[str, dict]:
     examples: dict[str, dict] = {}
     for folder in example_dirs:
         spec = read_example_spec(folder)
-        name = Path(folder).name if Path(folder).name not in examples else f"{Path(folder).name}_{len(examples)}"
+        name, k = Path(folder).name, 1
+        while name in examples:  # the same folder name twice: hat, hat_1, hat_2, ...
+            name, k = f"{Path(folder).name}_{k}", k + 1
         examples[name] = {
             "spec": spec,
             "example": {"dir": str(spec.root), "fingerprint": spec.fingerprint(),
@@ -225,7 +231,7 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
 
     # 1. every stage chain and baseline (shared chain prefixes run once)
     runs, plans = _submit_methods(examples, cfg)
-    rows, records_of = {}, {}
+    rows, records_of, stage_cached = {}, {}, {}
     with tqdm(total=len(plans), desc="benchmark: runs", disable=not cfg["progress"]) as bar:
         for (name, method), keys in plans.items():
             resolved = [runs.resolve(key, record_is_complete) for key in keys]
@@ -233,6 +239,7 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
             records = [r for r, _, _ in resolved if r is not None]
             rows[name, method] = _row(name, method, records, all(c for _, c, _ in resolved), error)
             records_of[name, method] = records if error is None else None
+            stage_cached[name, method] = {r["stage"]: c for r, c, _ in resolved if r is not None}
             log.info("%s / %s: %s (%s)", name, method, rows[name, method]["status"],
                      "cached" if rows[name, method]["cached"] else "ran")
             bar.update()
@@ -244,8 +251,7 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
     out.mkdir(parents=True, exist_ok=True)
     for (name, method), records in records_of.items():
         if records and method in cfg["export"]:
-            cached = {r["stage"]: rows[name, method]["cached"] for r in records}
-            export_outputs(examples[name]["example"], {r["stage"]: r for r in records}, cached,
+            export_outputs(examples[name]["example"], {r["stage"]: r for r in records}, stage_cached[name, method],
                            str(out / "examples" / name / method), rows[name, method]["seconds"])
     table = write_results(list(rows.values()), out)
     write_tables(table, out / "tables.md", cfg)

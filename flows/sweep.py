@@ -79,6 +79,8 @@ class AggregateSweep(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         if any(sweep_dir.glob("*/results.csv")):
             aggregate_sweep(sweep_dir)
+        else:
+            log.warning("sweep: no %s/<job>/results.csv to aggregate (output_dir set for every job?)", sweep_dir)
 
 
 def main() -> None:

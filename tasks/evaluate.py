@@ -38,7 +38,10 @@ def _weights(cfg: dict) -> dict[str, bool]:
 
 
 def evaluation_key(record: dict, cfg: dict, text: str) -> str:
-    payload = {"result": record["key"], "cfg": cfg, "text": text, "weights": _weights(cfg), "code": _evaluation_code()}
+    """Result key + the evaluation settings that change its output (not ``render.threads``) + weights present."""
+    settings = {**cfg, "render": {k: v for k, v in cfg["render"].items() if k != "threads"}}
+    weights = _weights(cfg) if cfg["semantic"]["enabled"] else None
+    payload = {"result": record["key"], "cfg": settings, "text": text, "weights": weights, "code": _evaluation_code()}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 

@@ -49,11 +49,12 @@ def test_ransac_then_icp_recovers_a_large_motion(hand):
 
 
 @pytest.mark.parametrize("method", sorted(BASELINES))
-def test_every_baseline_runs_reproducibly_and_keeps_its_best_start(method):
+def test_every_baseline_runs_and_keeps_its_best_start(method):
     problem = build_problem(load_example(EXAMPLES / "torus_capsule"))
     cfg = config(method, initializations=4)
     first, second = register_baseline(problem, cfg, progress=False), register_baseline(problem, cfg, progress=False)
-    assert np.allclose(first.pose.matrix(), second.pose.matrix())
+    if "ransac" not in method:  # Open3D's multi-threaded RANSAC is not bit-reproducible (Open3D #7475)
+        assert np.allclose(first.pose.matrix(), second.pose.matrix())
     assert first.info["rmse"] == min(first.history["rmse"])
     assert len(first.history["rmse"]) == (4 if method.startswith("best_") else 1)
     assert abs(np.linalg.det(first.pose.rotation) - 1) < 1e-9 and first.pose.scale == pytest.approx(DEFAULTS["scale_factor"])

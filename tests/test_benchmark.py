@@ -103,6 +103,7 @@ def test_missing_weights_are_not_computed_in_the_tables(tmp_path):
     assert "| CLIP-IQA (↑) | 0.62 | **0.8** | 0.5 |" in baselines
     assert "no weights for X" in text and "disabled in config" in text
     assert "failed²" in text.split("## Ablation study")[1] and "ValueError: boom" in text
+    assert "| Examples (n) | 1 | 1 | 1 |" in baselines  # the means' sample size
 
 
 def test_dataset_files_and_ablation_plans(tmp_path):

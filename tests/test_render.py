@@ -51,6 +51,15 @@ def test_shading_is_a_two_sided_headlight_over_the_background():
     assert np.array_equal(inside_out[0][..., 0], image)  # flipped normals shade the same
 
 
+def test_a_wide_image_keeps_the_vertical_field_of_view():
+    sphere = trimesh.creation.icosphere(3, 1.0)
+    image = render_views([(sphere.vertices, sphere.faces)], config(views=1, width=96, height=48, margin=1.2))[0]
+    rows, cols = np.nonzero(image[..., 0] < 255)
+    assert rows.min() > 0 and rows.max() < 47  # the sphere fits between top and bottom
+    height, width = rows.max() - rows.min() + 1, cols.max() - cols.min() + 1
+    assert abs(width - height) <= 2 and height > 48 / 1.2 - 4  # round, and sized by the vertical fov
+
+
 def test_png_round_trip_and_errors(tmp_path):
     from PIL import Image
 

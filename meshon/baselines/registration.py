@@ -10,8 +10,10 @@ length below is in **region units** (1 = diagonal of the region's bounding box):
 - ``best_fgr``: Fast Global Registration on FPFH features from the same random rotations, lowest RMSE.
 - ``ransac_icp``: RANSAC on FPFH features (global), then ICP from its result.
 - ``ransac_fgr``: RANSAC, then FGR from its result.
-FPFH/FGR voxel 0.05 and distance multiplier 1.5 (paper: Open3D defaults). Open3D's random
-generator is seeded, so every baseline is reproducible. None of them avoids intersections: that is
+FPFH/FGR voxel 0.05 and distance multiplier 1.5 (paper: Open3D defaults). The start rotations
+and Open3D's (process-wide) random generator are seeded; ICP and FGR repeat exactly, while
+Open3D's multi-threaded RANSAC is not bit-reproducible (Open3D issue #7475), and the result a
+stage cached is the one every later run reuses. None of them avoids intersections: that is
 the point of the comparison, and their intersections are measured and reported as they are.
 """
 

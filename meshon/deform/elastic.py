@@ -181,6 +181,10 @@ def elastic_deform(
     if final <= best[0]:
         best = (final, x_now)
     vertices = best[1]
+    if vertices is not x_now:  # an earlier iterate was better: report the terms of the returned shape
+        with torch.no_grad():
+            final_terms = losses(torch.as_tensor(vertices),
+                                 _region_pairs(problem.region_vertices, TriangleBVH(vertices, faces)))
     info = {
         "final_loss": best[0],
         "final_proximity": float(final_terms["proximity"]),

@@ -74,10 +74,12 @@ def render_views(meshes: list[tuple[np.ndarray, np.ndarray]], cfg: RenderConfig)
                             _o3c.Tensor(np.ascontiguousarray(faces, np.uint32)))
     albedo = np.array([cfg.albedo[min(i, len(cfg.albedo) - 1)] for i in range(len(meshes))] + [cfg.background])
     center, radius = _bounding_sphere(meshes)
+    # Open3D's fov_deg is the horizontal field of view; the config's is vertical
+    horizontal_fov = float(np.degrees(2 * np.arctan(np.tan(np.radians(cfg.fov) / 2) * cfg.width / cfg.height)))
     images = []
     for eye in camera_eyes(center, radius, cfg):
         rays = scene.create_rays_pinhole(
-            fov_deg=cfg.fov, center=center.tolist(), eye=eye.tolist(), up=list(cfg.up),
+            fov_deg=horizontal_fov, center=center.tolist(), eye=eye.tolist(), up=list(cfg.up),
             width_px=cfg.width, height_px=cfg.height,
         )
         hit = scene.cast_rays(rays, nthreads=cfg.threads)
