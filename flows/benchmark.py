@@ -13,6 +13,13 @@ paper's tables), report.html (+ renders/, plots/), examples/<example>/<method>/ 
 output contract for the methods in ``export``).
 """
 
+# The early server starts before the heavy imports below.
+# ruff: noqa: E402
+from flows.prefect_server import server_settings, start_early
+
+if __name__ == "__main__":
+    start_early()  # Prefect's temporary server boots while torch, trimesh and Hydra import
+
 import json
 import logging
 import time
@@ -280,7 +287,8 @@ def run_benchmark(example_dirs: list[Path], cfg: dict, output_dir: Path) -> list
     """Run the flow with the configured task runner; Prefect's cache records under ``cfg['store_dir']``."""
     store = Path(cfg["store_dir"]).resolve()
     configured = benchmark.with_options(task_runner=make_task_runner(cfg["task_runner"]))
-    with temporary_settings(updates={PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect")}):
+    settings = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings()}
+    with temporary_settings(updates=settings):
         return configured([str(d) for d in example_dirs], {**cfg, "store_dir": str(store)}, str(output_dir.resolve()))
 
 

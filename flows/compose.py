@@ -4,6 +4,13 @@
     python -m flows.compose example_dir=/path/to/folder output_dir=out step1.iterations=200
 """
 
+# The early server starts before the heavy imports below.
+# ruff: noqa: E402
+from flows.prefect_server import server_settings, start_early
+
+if __name__ == "__main__":
+    start_early()  # Prefect's temporary server boots while torch, trimesh and Hydra import
+
 import logging
 import time
 from pathlib import Path
@@ -85,7 +92,8 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path) -> dict:
     """Run the flow with Prefect's result store (the cache records) under ``cfg['store_dir']``."""
     store = Path(cfg["store_dir"]).resolve()
-    with temporary_settings(updates={PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect")}):
+    settings = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings()}
+    with temporary_settings(updates=settings):
         return compose(str(example_dir), {**cfg, "store_dir": str(store)}, str(output_dir.resolve()))
 
 

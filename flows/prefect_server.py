@@ -1,0 +1,146 @@
+"""Prefect's temporary API server, started when a flow's command starts rather than when its flow does.
+
+Without ``PREFECT_API_URL`` Prefect starts a temporary server when the first flow runs. It first
+imports the server application in the calling process (about 4 s on 2 cores), then boots it in a
+subprocess (about 6 s more). A fully cached ``python -m flows.compose`` spent most of its time waiting for it.
+
+The entry points (``python -m flows.compose`` / ``flows.benchmark``) call :func:`start_early` as
+their first statement. It launches the same application Prefect launches, with the same command and
+environment as ``prefect.server.api.server.SubprocessASGIServer``, and returns at once. The server
+therefore boots on the second core while torch, trimesh and Hydra import. :func:`server_settings`
+then waits for it and returns the ``PREFECT_API_URL`` that points the flow at it.
+
+Nothing changes when the user has a server of their own (``PREFECT_API_URL``, in the environment
+or the active profile), when ephemeral mode is off, when ``MESHON_EARLY_PREFECT_SERVER=0``, or
+when the early server does not come up: then Prefect's own start-up is used, as before.
+
+The server's own output goes to a temporary log file, deleted when it stops. The console then
+does not show the CancelledError tracebacks Prefect's services print on every shutdown. When the
+server fails to start, the warning quotes the end of that log.
+"""
+
+import atexit
+import importlib.util
+import logging
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger("meshon.flows")
+
+OPT_OUT = "MESHON_EARLY_PREFECT_SERVER"
+POLL_SECONDS = 0.05  # health-check interval while waiting
+STOP_SECONDS = 5.0  # grace period after SIGTERM, as Prefect's own server
+LOG_TAIL_CHARS = 2000  # how much of the server log a failure quotes
+
+_server: "EarlyServer | None" = None
+
+
+class EarlyServer:
+    """One uvicorn subprocess serving ``prefect.server.api.server:create_app`` on a free local port."""
+
+    def __init__(self) -> None:
+        self.port = _free_port()
+        self.api_url = f"http://127.0.0.1:{self.port}/api"
+        prefect_dir = Path(importlib.util.find_spec("prefect").origin).parent  # no prefect import yet
+        self.log_file = tempfile.NamedTemporaryFile(prefix=f"meshon-prefect-server-{self.port}-", suffix=".log", delete=False)
+        self.process: subprocess.Popen | None = subprocess.Popen(
+            [
+                sys.executable, "-m", "uvicorn",
+                "--app-dir", str(prefect_dir.parent),
+                "--factory", "prefect.server.api.server:create_app",
+                "--host", "127.0.0.1", "--port", str(self.port),
+                "--log-level", "error", "--lifespan", "on",
+            ],
+            env={**os.environ, "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1"},
+            stdout=self.log_file,
+            stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        atexit.register(self.stop)
+
+    def wait_healthy(self, timeout: float) -> bool:
+        """Poll ``/health`` until it answers 200, the process dies or ``timeout`` seconds pass."""
+        import httpx
+
+        deadline = time.monotonic() + timeout
+        with httpx.Client() as client:
+            while time.monotonic() < deadline:
+                if self.process is None or self.process.poll() is not None:
+                    return False
+                try:
+                    if client.get(f"{self.api_url}/health").status_code == 200:
+                        return True
+                except httpx.TransportError:
+                    pass
+                time.sleep(POLL_SECONDS)
+        return False
+
+    def log_tail(self) -> str:
+        """The end of the server's output (for error messages)."""
+        self.log_file.flush()
+        return Path(self.log_file.name).read_text(errors="replace")[-LOG_TAIL_CHARS:]
+
+    def stop(self) -> None:
+        if self.process is None:
+            return
+        self.process.terminate()
+        try:
+            self.process.wait(timeout=STOP_SECONDS)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        self.process = None
+        self.log_file.close()
+        Path(self.log_file.name).unlink(missing_ok=True)
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def start_early() -> None:
+    """Launch the temporary server now (once per process) unless the user points Prefect elsewhere."""
+    global _server
+    if _server is not None or os.environ.get(OPT_OUT, "1") == "0" or os.environ.get("PREFECT_API_URL"):
+        return
+    _server = EarlyServer()
+
+
+def stop_early() -> None:
+    """Stop the early server (also done at exit)."""
+    global _server
+    if _server is not None:
+        _server.stop()
+        _server = None
+
+
+def server_settings() -> dict[Any, str]:
+    """``temporary_settings`` updates that point the flow at the early server; empty to let Prefect decide."""
+    global _server
+    if _server is None:
+        return {}
+    from prefect.settings import (
+        PREFECT_API_URL,
+        PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS,
+        get_current_settings,
+    )
+
+    settings = get_current_settings()
+    if settings.api.url or not settings.server.ephemeral.enabled:  # a profile names a server, or no ephemeral mode
+        stop_early()
+        return {}
+    if not _server.wait_healthy(PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value()):
+        log.warning(
+            "the early Prefect server did not start (%s); Prefect starts its own temporary server instead. "
+            "Its output ended with:\n%s", _server.api_url, _server.log_tail(),
+        )  # fmt: skip
+        stop_early()
+        return {}
+    return {PREFECT_API_URL: _server.api_url}
