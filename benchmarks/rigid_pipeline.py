@@ -46,7 +46,7 @@ def run_once(folder: Path, cfg: dict) -> dict:
     timings = {}
     tic = time.perf_counter()
     example = load_example(folder)
-    problem = build_problem(example, cfg["region"]["band_ratio"], cfg["region"]["min_mean_normal"])
+    problem = build_problem(example, **cfg["region"])
     timings["load_and_build"] = time.perf_counter() - tic
     results = fit_rigid(problem, cfg)
     timings.update({name: seconds for name, (_, seconds) in results.items()})

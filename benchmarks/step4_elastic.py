@@ -35,7 +35,7 @@ def main() -> None:
     cfg = load_config(args.overrides)
     with tempfile.TemporaryDirectory() as tmp:
         make_example(Path(tmp))
-        problem = build_problem(load_example(Path(tmp)), cfg["region"]["band_ratio"], cfg["region"]["min_mean_normal"])
+        problem = build_problem(load_example(Path(tmp)), **cfg["region"])
     pose = fit_rigid(problem, cfg)["step3"][0].pose
     config = Step4Config(**{**cfg["step4"], "iterations": args.iterations})
     tic = time.perf_counter()

@@ -13,9 +13,11 @@ example_dir: null        # ... or any folder in the example format (example.yaml
 output_dir: null         # null: Hydra's run dir (outputs/<date>/<time>, or the sweep job dir)
 store_dir: ${oc.env:MESHON_STORE,.meshon_store}   # stage artifacts and Prefect cache records
 progress: true           # progress bars
-region:                  # how Step 2 reads the highlighted region (meshon/problem.py)
+region:                  # how the problem reads the highlighted region (meshon/problem.py)
   band_ratio: 0.3        # normals' covariance eigenvalues min/mid below this: the region wraps an axis...
   min_mean_normal: 0.3   # ...and, when the mean normal is also below this, Step 2 approaches along that axis
+  points_per_accessory_vertex: 1.0   # the region side of L_p: at least this many points per accessory vertex; a coarser region gets area-uniform samples (0 = its vertices only, the paper)
+  sample_seed: 0         # seed of those area-uniform region samples
 
 hydra:
   run:

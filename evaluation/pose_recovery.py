@@ -1,6 +1,11 @@
 """Pose recovery on the groups that share a frame (MakeHuman, Hubs): perturb, fit, compare.
 
     python -m evaluation.pose_recovery [--trials 3] [--examples hat_head_makehuman glasses_head_hubs]
+    python -m evaluation.pose_recovery --pairs base_head_hubs.obj:acc_hat_beanie_hubs.obj --meshes ../shared/data/meshes
+
+``--pairs base:accessory`` (file names under ``--meshes``) adds pairings that are not built-in
+examples; their region is the base faces within ``--radius`` x the accessory's bounding-box
+diagonal of the accessory as placed in its file (the rule of the built-in glasses and hat).
 
 Each trial moves the accessory by a random rigid perturbation (rotation up to 25 degrees, scale
 within +-20%, offset of a third of its bounding-box diagonal), fits it back with the compose
@@ -22,8 +27,10 @@ from scipy.spatial.transform import Rotation
 
 from evaluation.independent_check import ipc_intersects, vertices_inside
 from flows.compose import EXAMPLES, REPO
+from meshon.geometry.bvh import TriangleBVH
 from meshon.io.example import load_example
 from meshon.io.export import write_fitted_accessory
+from meshon.io.mesh import load_mesh
 from meshon.problem import build_problem
 from meshon.rigid.pipeline import fit_rigid
 
@@ -41,6 +48,27 @@ def perturbation(rng: np.random.Generator, center: np.ndarray, diagonal: float) 
     return m
 
 
+def near_accessory_region(base: object, accessory: object, radius: float) -> np.ndarray:
+    """Base faces whose centroid lies within radius x accessory diagonal of the placed accessory."""
+    centroids = base.vertices[base.faces].mean(axis=1)
+    distance = TriangleBVH(accessory.vertices, accessory.faces).distance(centroids)
+    return np.flatnonzero(distance < radius * accessory.bbox_diagonal)
+
+
+def pair_example(base_file: Path, acc_file: Path, radius: float, folder: Path) -> Path:
+    """An example folder for a (base, accessory) pair that share a frame, with the near-accessory region."""
+    region = near_accessory_region(load_mesh(base_file), load_mesh(acc_file), radius)
+    if len(region) == 0:
+        raise SystemExit(f"{acc_file}: no face of {base_file} within {radius} x its diagonal (not in a shared frame?)")
+    folder.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(base_file, folder / base_file.name)
+    shutil.copyfile(acc_file, folder / acc_file.name)
+    (folder / "region.txt").write_text(" ".join(map(str, region)))
+    spec = {"base": {"mesh": base_file.name}, "accessory": {"mesh": acc_file.name}, "region": "region.txt"}
+    (folder / "example.yaml").write_text(yaml.safe_dump(spec))
+    return folder
+
+
 def fit(folder: Path, cfg: dict) -> tuple[np.ndarray, object]:
     example = load_example(folder)
     problem = build_problem(example, **cfg["region"])
@@ -53,6 +81,9 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--examples", nargs="*", default=["hat_head_makehuman", "glasses_head_hubs"])
+    parser.add_argument("--pairs", nargs="*", default=[], help="base:accessory file names under --meshes")
+    parser.add_argument("--meshes", type=Path, default=REPO / "data" / "meshes")
+    parser.add_argument("--radius", type=float, default=0.05, help="region of --pairs, x accessory diagonal")
     parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "pose_recovery.json")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. step3.iterations=100")
     args = parser.parse_args()
@@ -60,13 +91,19 @@ def main() -> None:
         cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
     rng = np.random.default_rng(args.seed)
     rows = []
-    for name in args.examples:
-        original = load_example(EXAMPLES / name)
+    pairs_dir = Path(tempfile.mkdtemp(prefix="meshon-pairs-"))
+    cases = {name: EXAMPLES / name for name in args.examples}
+    for pair in args.pairs:
+        base_name, acc_name = pair.split(":")
+        name = f"{Path(acc_name).stem}_on_{Path(base_name).stem}"
+        cases[name] = pair_example(args.meshes / base_name, args.meshes / acc_name, args.radius, pairs_dir / name)
+    for name, case_dir in cases.items():
+        original = load_example(case_dir)
         acc = original.accessory
         for trial in range(args.trials):
             with tempfile.TemporaryDirectory() as tmp:
                 folder = Path(tmp)
-                spec = yaml.safe_load((EXAMPLES / name / "example.yaml").read_text())
+                spec = yaml.safe_load((case_dir / "example.yaml").read_text())
                 shutil.copyfile(original.spec.base_mesh, folder / original.spec.base_mesh.name)
                 shutil.copyfile(original.spec.region, folder / "region.txt")
                 moved = perturbation(rng, acc.vertices.mean(axis=0), acc.bbox_diagonal)
@@ -88,6 +125,7 @@ def main() -> None:
             rows.append({"example": name, "trial": trial, "perturbed_rms": start_rms, "fitted_rms": rms,
                          "intersection_free": bool(free)})
             print(json.dumps(rows[-1]))  # noqa: T201
+    shutil.rmtree(pairs_dir, ignore_errors=True)
     args.output.write_text(json.dumps(rows, indent=2))
 
 

@@ -181,7 +181,7 @@ def _examples(example_dirs: list[str], cfg: dict) -> dict[str, dict]:
         examples[name] = {
             "spec": spec,
             "example": {"dir": str(spec.root), "fingerprint": spec.fingerprint(),
-                        "band_ratio": cfg["region"]["band_ratio"], "min_mean_normal": cfg["region"]["min_mean_normal"]},
+                        "region": cfg["region"]},
         }
     return examples
 

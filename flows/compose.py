@@ -66,8 +66,7 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
     example = {
         "dir": str(spec.root),
         "fingerprint": spec.fingerprint(),
-        "band_ratio": cfg["region"]["band_ratio"],
-        "min_mean_normal": cfg["region"]["min_mean_normal"],
+        "region": cfg["region"],  # how the problem reads the region (conf/compose.yaml)
     }
     store = str(Path(cfg["store_dir"]).resolve())
     records: dict[str, dict] = {}

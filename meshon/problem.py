@@ -62,6 +62,7 @@ class CompositionProblem:
     base_faces: np.ndarray  # (Fb, 3)
     region_faces: np.ndarray  # (R,) indices into base_faces
     region_vertex_ids: np.ndarray  # (Vr,) indices into base_vertices
+    region_points: np.ndarray  # (Nr, 3) the region side of L_p: its vertices, plus surface samples on a coarse region
     accessory_vertices: np.ndarray  # (Va, 3) local frame
     accessory_faces: np.ndarray  # (Fa, 3)
     base_diagonal: float  # base bounding-box diagonal in region units
@@ -98,10 +99,43 @@ def _approach_axes(normals: np.ndarray, mean_normal: np.ndarray, band_ratio: flo
     return (mean_normal / norm)[None]
 
 
+def region_surface_points(
+    vertices: np.ndarray, triangles: np.ndarray, n_points: int, seed: int
+) -> np.ndarray:
+    """``vertices`` (V, 3) plus area-uniform samples on ``triangles`` (R, 3, 3) up to ``n_points`` points in all.
+
+    The paper's L_p sums over the region's vertices and over the accessory's: a side
+    tessellated far more coarsely than the other then barely counts, whatever the geometry (a
+    40-face low-poly face under a 250-vertex pair of glasses). Sampling the coarse region lets
+    both sides weigh in. A region with at least ``n_points`` vertices is returned unchanged.
+    """
+    missing = n_points - len(vertices)
+    if missing <= 0:
+        return vertices
+    rng = np.random.default_rng(seed)
+    areas = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
+    if areas.sum() <= 0:
+        return vertices
+    face = rng.choice(len(triangles), size=missing, p=areas / areas.sum())  # (M,)
+    r1, r2 = np.sqrt(rng.random(missing)), rng.random(missing)  # uniform on a triangle
+    bary = np.column_stack([1 - r1, r1 * (1 - r2), r1 * r2])  # (M, 3)
+    return np.vstack([vertices, np.einsum("mk,mkd->md", bary, triangles[face])])
+
+
 def build_problem(
-    example: Example, band_ratio: float = 0.3, min_mean_normal: float = 0.3, threads: int = 0
+    example: Example,
+    band_ratio: float = 0.3,
+    min_mean_normal: float = 0.3,
+    threads: int = 0,
+    points_per_accessory_vertex: float = 0.0,
+    sample_seed: int = 0,
 ) -> CompositionProblem:
-    """Normalize an example and build its BVHs (``band_ratio``, ``min_mean_normal``: see :func:`_approach_axes`)."""
+    """Normalize an example and build its BVHs.
+
+    ``band_ratio``, ``min_mean_normal``: see :func:`_approach_axes`. The region side of L_p has
+    at least ``points_per_accessory_vertex`` points per accessory vertex (see
+    :func:`region_surface_points`; 0 = the region's vertices only, as in the paper).
+    """
     base, acc = example.base, example.accessory
     region_tris = base.faces[example.region_faces]
     region_vertex_ids = np.unique(region_tris)
@@ -126,6 +160,12 @@ def build_problem(
         base_faces=base.faces,
         region_faces=example.region_faces,
         region_vertex_ids=region_vertex_ids,
+        region_points=region_surface_points(
+            base_vertices[region_vertex_ids],
+            base_vertices[region_tris],
+            int(np.ceil(points_per_accessory_vertex * len(acc_vertices))),
+            sample_seed,
+        ),
         accessory_vertices=acc_vertices,
         accessory_faces=acc.faces,
         base_diagonal=base.bbox_diagonal / region_diag,

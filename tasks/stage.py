@@ -45,16 +45,16 @@ def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
 
 
 @functools.lru_cache(maxsize=2)
-def _problem(example_dir: str, fingerprint: str, band_ratio: float, min_mean_normal: float) -> tuple[Any, Any]:
+def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], ...]) -> tuple[Any, Any]:
     from meshon.problem import build_problem
 
     example = load_example(example_dir)
-    return build_problem(example, band_ratio, min_mean_normal), example
+    return build_problem(example, **dict(region)), example
 
 
 def load_problem(example: dict) -> tuple[Any, Any]:
     """The normalized problem of an example (built once per process and example content)."""
-    return _problem(example["dir"], example["fingerprint"], example["band_ratio"], example["min_mean_normal"])
+    return _problem(example["dir"], example["fingerprint"], tuple(sorted(example["region"].items())))
 
 
 def run_stage(

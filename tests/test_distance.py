@@ -6,9 +6,10 @@ import trimesh
 
 from meshon.geometry.bvh import TriangleBVH
 from meshon.losses.proximity import proximity_loss
+from meshon.problem import build_problem, region_surface_points
 from meshon.rigid.objective import RigidDistances
 from meshon.rigid.pose import Pose, PoseParameters
-from tests.conftest import problem_of
+from tests.conftest import mesh_of, problem_of
 
 
 def brute_force_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -50,6 +51,38 @@ def test_two_sided_distances_equal_brute_force():
     ell = 0.2
     expected = np.minimum(expect_acc**2, ell**2).sum() + np.minimum(expect_region**2, ell**2).sum()
     assert np.isclose(float(proximity_loss(acc_sq, region_sq, ell)), expected, rtol=1e-4)
+
+
+def test_coarse_region_gets_area_uniform_samples(rng):
+    big = np.array([[[0, 0, 0], [3, 0, 0], [0, 2, 0]], [[0, 0, 1], [1, 0, 1], [0, 2, 1]]], float)  # areas 3 : 1
+    vertices = big.reshape(-1, 3)
+    points = region_surface_points(vertices, big, 4000, seed=0)
+    assert points.shape == (4000, 3)
+    assert np.array_equal(points[:6], vertices)  # the vertices first, unchanged
+    samples = points[6:]
+    on_first = np.abs(samples[:, 2]) < 1e-12
+    assert np.all(on_first | (np.abs(samples[:, 2] - 1) < 1e-12))  # every sample on one of the triangles ...
+    assert np.all(samples[:, 0] >= 0) and np.all(samples[:, 1] >= 0)
+    assert np.all(samples[on_first, 0] / 3 + samples[on_first, 1] / 2 <= 1 + 1e-12)  # ... inside it
+    assert np.all(samples[~on_first, 0] + samples[~on_first, 1] / 2 <= 1 + 1e-12)
+    assert abs(on_first.mean() - 0.75) < 0.03  # in proportion to area
+    assert abs(samples[on_first, 0].mean() - 1.0) < 0.05  # uniform: the centroid's x is 1
+    assert np.array_equal(points, region_surface_points(vertices, big, 4000, seed=0))  # reproducible
+    assert region_surface_points(vertices, big, 6, seed=0) is vertices  # dense enough: untouched
+
+
+def test_sampled_region_side_equals_brute_force():
+    base = trimesh.creation.icosphere(1)  # coarse: 80 faces
+    acc = trimesh.creation.torus(1.2, 0.2, major_sections=24, minor_sections=8)  # 192 vertices
+    region = np.flatnonzero(base.triangles_center[:, 2] > 0.3)
+    from meshon.io.example import Example
+
+    problem = build_problem(Example(None, mesh_of(base), mesh_of(acc), region), points_per_accessory_vertex=2.0)
+    assert len(problem.region_points) == 2 * len(problem.accessory_vertices) > 4 * len(problem.region_vertex_ids)
+    pose = Pose(np.eye(3), np.array([0.05, -0.02, 0.3]), 1.3)
+    _, region_sq = RigidDistances.build(problem, None, 0).proximity_terms(PoseParameters(pose))
+    expect = brute_force_distance(problem.region_points, pose.apply(problem.accessory_vertices), problem.accessory_faces)
+    assert np.allclose(np.sqrt(region_sq.detach().numpy()), expect, atol=1e-5)
 
 
 def test_proximity_gradient_matches_finite_differences():

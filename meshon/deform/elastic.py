@@ -101,10 +101,10 @@ def elastic_deform(
     optimizer = torch.optim.Adam([jacobians], lr=cfg.lr)
     barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin)
     ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation)
-    region_points = torch.as_tensor(problem.region_vertices)  # (Nr, 3)
+    region_points = torch.as_tensor(problem.region_points)  # (Nr, 3)
     faces_t = torch.as_tensor(faces)
     threshold = cfg.proximity_threshold
-    region_center, region_radius = bounding_sphere(problem.region_vertices)
+    region_center, region_radius = bounding_sphere(problem.region_points)
 
     def distance_to(x: np.ndarray):
         return lambda p: TriangleBVH(x, faces).distance(p)
@@ -138,10 +138,10 @@ def elastic_deform(
     x_now = rest.copy()
     best = (float("inf"), x_now.copy())
     rejected = 0
-    pairs = _region_pairs(problem.region_vertices, TriangleBVH(x_now, faces))
+    pairs = _region_pairs(problem.region_points, TriangleBVH(x_now, faces))
     for it in tqdm(range(cfg.iterations), desc="step4 elastic", disable=not progress, leave=False):
         if it % cfg.rebuild_every == 0:
-            pairs = _region_pairs(problem.region_vertices, TriangleBVH(x_now, faces))
+            pairs = _region_pairs(problem.region_points, TriangleBVH(x_now, faces))
         optimizer.zero_grad()
         x = poisson_solve(jacobians, system, known=x_now)  # x_now = P(J): the solve is affine along each step
         terms = losses(x, pairs)
@@ -176,7 +176,7 @@ def elastic_deform(
                 x_now = x_now + alpha * (x_new - x_now)
         history["step"].append(alpha)
     with torch.no_grad():
-        final_terms = losses(torch.as_tensor(x_now), _region_pairs(problem.region_vertices, TriangleBVH(x_now, faces)))
+        final_terms = losses(torch.as_tensor(x_now), _region_pairs(problem.region_points, TriangleBVH(x_now, faces)))
     final = float(total(final_terms))
     if final <= best[0]:
         best = (final, x_now)
@@ -184,7 +184,7 @@ def elastic_deform(
     if vertices is not x_now:  # an earlier iterate was better: report the terms of the returned shape
         with torch.no_grad():
             final_terms = losses(torch.as_tensor(vertices),
-                                 _region_pairs(problem.region_vertices, TriangleBVH(vertices, faces)))
+                                 _region_pairs(problem.region_points, TriangleBVH(vertices, faces)))
     info = {
         "final_loss": best[0],
         "final_proximity": float(final_terms["proximity"]),

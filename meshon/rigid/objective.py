@@ -29,11 +29,11 @@ class RigidDistances:
         self.threshold = threshold  # l: entries provably beyond it are not searched (their value is l^2)
         self.acc_local = problem.accessory_vertices[acc_ids]  # (Na, 3)
         self.acc_local_t = torch.as_tensor(self.acc_local)
-        self.region_points = problem.region_vertices[region_ids]  # (Nr, 3)
+        self.region_points = problem.region_points[region_ids]  # (Nr, 3)
         self.region_points_t = torch.as_tensor(self.region_points)
         self.region_tris = problem.base_vertices[problem.base_faces[problem.region_faces]]  # (R, 3, 3)
         self.acc_tris = problem.accessory_vertices[problem.accessory_faces]  # (Fa, 3, 3)
-        self.region_sphere = bounding_sphere(problem.region_vertices)
+        self.region_sphere = bounding_sphere(problem.region_points)
         self.acc_sphere = bounding_sphere(problem.accessory_vertices)  # local frame
 
     @staticmethod
@@ -42,7 +42,7 @@ class RigidDistances:
     ) -> "RigidDistances":
         rng = np.random.default_rng(seed)
         acc_ids = subsample(len(problem.accessory_vertices), max_points, rng)
-        region_ids = subsample(len(problem.region_vertex_ids), max_points, rng)
+        region_ids = subsample(len(problem.region_points), max_points, rng)
         return RigidDistances(problem, acc_ids, region_ids, threshold)
 
     def _within(self, points: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
