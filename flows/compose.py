@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from prefect import flow
 from prefect.settings import PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
 
+from meshon.errors import InputError
 from meshon.io.example import read_example_spec
 from tasks.export import export_outputs
 from tasks.initialize import initialize
@@ -90,6 +91,8 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
 
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path) -> dict:
     """Run the flow with Prefect's result store (the cache records) under ``cfg['store_dir']``."""
+    if output_dir.exists() and not output_dir.is_dir():  # found before any stage runs, not after
+        raise InputError(f"output_dir={output_dir}: exists and is not a folder")
     store = Path(cfg["store_dir"]).resolve()
     settings = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings()}
     with temporary_settings(updates=settings):

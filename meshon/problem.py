@@ -122,19 +122,26 @@ def region_surface_points(
     return np.vstack([vertices, np.einsum("mk,mkd->md", bary, triangles[face])])
 
 
+def _region_point_count(n_region: int, n_accessory: int, per_accessory_vertex: float, max_samples: int | None) -> int:
+    wanted = int(np.ceil(per_accessory_vertex * n_accessory))
+    return wanted if max_samples is None else min(wanted, n_region + max_samples)
+
+
 def build_problem(
     example: Example,
     band_ratio: float = 0.3,
     min_mean_normal: float = 0.3,
     threads: int = 0,
     points_per_accessory_vertex: float = 0.0,
+    max_samples: int | None = None,
     sample_seed: int = 0,
 ) -> CompositionProblem:
     """Normalize an example and build its BVHs.
 
     ``band_ratio``, ``min_mean_normal``: see :func:`_approach_axes`. The region side of L_p has
-    at least ``points_per_accessory_vertex`` points per accessory vertex (see
-    :func:`region_surface_points`; 0 = the region's vertices only, as in the paper).
+    at least ``points_per_accessory_vertex`` points per accessory vertex (0: the region's
+    vertices only, as in the paper), adding at most ``max_samples`` samples (None: no cap); see
+    :func:`region_surface_points`.
     """
     base, acc = example.base, example.accessory
     region_tris = base.faces[example.region_faces]
@@ -163,7 +170,7 @@ def build_problem(
         region_points=region_surface_points(
             base_vertices[region_vertex_ids],
             base_vertices[region_tris],
-            int(np.ceil(points_per_accessory_vertex * len(acc_vertices))),
+            _region_point_count(len(region_vertex_ids), len(acc_vertices), points_per_accessory_vertex, max_samples),
             sample_seed,
         ),
         accessory_vertices=acc_vertices,

@@ -77,8 +77,11 @@ def test_sampled_region_side_equals_brute_force():
     region = np.flatnonzero(base.triangles_center[:, 2] > 0.3)
     from meshon.io.example import Example
 
-    problem = build_problem(Example(None, mesh_of(base), mesh_of(acc), region), points_per_accessory_vertex=2.0)
+    example = Example(None, mesh_of(base), mesh_of(acc), region)
+    problem = build_problem(example, points_per_accessory_vertex=2.0)
     assert len(problem.region_points) == 2 * len(problem.accessory_vertices) > 4 * len(problem.region_vertex_ids)
+    capped = build_problem(example, points_per_accessory_vertex=2.0, max_samples=50)
+    assert len(capped.region_points) == len(problem.region_vertex_ids) + 50
     pose = Pose(np.eye(3), np.array([0.05, -0.02, 0.3]), 1.3)
     _, region_sq = RigidDistances.build(problem, None, 0).proximity_terms(PoseParameters(pose))
     expect = brute_force_distance(problem.region_points, pose.apply(problem.accessory_vertices), problem.accessory_faces)

@@ -11,6 +11,7 @@ from prefect.testing.utilities import prefect_test_harness
 
 from evaluation.independent_check import ipc_intersects, vertices_inside
 from flows.compose import run_compose
+from meshon.errors import InputError
 from meshon.io.example import load_example
 from meshon.io.mesh import load_mesh
 from tests.conftest import EXAMPLES, REPO
@@ -97,3 +98,11 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     run_compose(example, config(tmp_path), out4)
     assert stage_cached(out4)["step3_rigid_finetune"] is False
     assert (out4 / "fitted_accessory.obj").is_file()
+
+
+def test_output_dir_that_is_a_file_is_refused_before_any_stage(tmp_path):
+    taken = tmp_path / "out"
+    taken.write_text("not a folder")
+    with pytest.raises(InputError, match=f"output_dir={taken}: exists and is not a folder"):
+        run_compose(EXAMPLES / "torus_capsule", config(tmp_path), taken)
+    assert not (tmp_path / "store").exists()  # nothing ran
