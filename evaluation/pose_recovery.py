@@ -91,11 +91,14 @@ def main() -> None:
         cfg = OmegaConf.to_container(compose("compose", overrides=["progress=false", *args.overrides]), resolve=True)
     rng = np.random.default_rng(args.seed)
     rows = []
-    pairs_dir = Path(tempfile.mkdtemp(prefix="meshon-pairs-"))
+    pairs_tmp = tempfile.TemporaryDirectory(prefix="meshon-pairs-")
+    pairs_dir = Path(pairs_tmp.name)
     cases = {name: EXAMPLES / name for name in args.examples}
     for pair in args.pairs:
-        base_name, acc_name = pair.split(":")
-        name = f"{Path(acc_name).stem}_on_{Path(base_name).stem}"
+        base_name, sep, acc_name = pair.partition(":")
+        if not sep or not base_name or not acc_name:
+            parser.error(f"--pairs {pair!r}: expected base_file:accessory_file")
+        name = f"pair_{Path(acc_name).stem}_on_{Path(base_name).stem}"
         cases[name] = pair_example(args.meshes / base_name, args.meshes / acc_name, args.radius, pairs_dir / name)
     for name, case_dir in cases.items():
         original = load_example(case_dir)
@@ -125,7 +128,7 @@ def main() -> None:
             rows.append({"example": name, "trial": trial, "perturbed_rms": start_rms, "fitted_rms": rms,
                          "intersection_free": bool(free)})
             print(json.dumps(rows[-1]))  # noqa: T201
-    shutil.rmtree(pairs_dir, ignore_errors=True)
+    pairs_tmp.cleanup()
     args.output.write_text(json.dumps(rows, indent=2))
 
 

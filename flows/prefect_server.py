@@ -12,11 +12,16 @@ then waits for it and returns the ``PREFECT_API_URL`` that points the flow at it
 
 Nothing changes when the user has a server of their own (``PREFECT_API_URL``, in the environment
 or the active profile), when ephemeral mode is off, when ``MESHON_EARLY_PREFECT_SERVER=0``, or
-when the early server does not come up: then Prefect's own start-up is used, as before.
+when the early server does not come up: then Prefect's own start-up is used, as before. It is
+not started when no flow will run in this process: Hydra's ``--help``/``--cfg``/``--info``, or a
+``--multirun`` whose launcher (joblib, SLURM) runs the jobs elsewhere.
+
+The listening socket is bound here and handed to uvicorn (``--fd``), so no other process can
+take the port between choosing it and the server binding it.
 
 The server's own output goes to a temporary log file, deleted when it stops. The console then
 does not show the CancelledError tracebacks Prefect's services print on every shutdown. When the
-server fails to start, the warning quotes the end of that log.
+server fails to start, or exits by itself, a warning quotes the end of that log and the file is kept.
 """
 
 import atexit
@@ -37,6 +42,9 @@ OPT_OUT = "MESHON_EARLY_PREFECT_SERVER"
 POLL_SECONDS = 0.05  # health-check interval while waiting
 STOP_SECONDS = 5.0  # grace period after SIGTERM, as Prefect's own server
 LOG_TAIL_CHARS = 2000  # how much of the server log a failure quotes
+POLL_TIMEOUT_SECONDS = 1.0  # one health request (the socket accepts before the app is up)
+LISTEN_BACKLOG = 128
+NO_RUN_FLAGS = ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i", "--shell-completion", "-sc")
 
 _server: "EarlyServer | None" = None
 
@@ -45,7 +53,10 @@ class EarlyServer:
     """One uvicorn subprocess serving ``prefect.server.api.server:create_app`` on a free local port."""
 
     def __init__(self) -> None:
-        self.port = _free_port()
+        listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)  # bound here and handed over: no port race
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(LISTEN_BACKLOG)
+        self.port = listener.getsockname()[1]
         self.api_url = f"http://127.0.0.1:{self.port}/api"
         prefect_dir = Path(importlib.util.find_spec("prefect").origin).parent  # no prefect import yet
         self.log_file = tempfile.NamedTemporaryFile(prefix=f"meshon-prefect-server-{self.port}-", suffix=".log", delete=False)
@@ -54,13 +65,15 @@ class EarlyServer:
                 sys.executable, "-m", "uvicorn",
                 "--app-dir", str(prefect_dir.parent),
                 "--factory", "prefect.server.api.server:create_app",
-                "--host", "127.0.0.1", "--port", str(self.port),
+                "--fd", str(listener.fileno()),
                 "--log-level", "error", "--lifespan", "on",
             ],
             env={**os.environ, "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1"},
             stdout=self.log_file,
             stderr=subprocess.STDOUT,
+            pass_fds=(listener.fileno(),),
         )  # fmt: skip
+        listener.close()  # the server holds its own copy
         atexit.register(self.stop)
 
     def wait_healthy(self, timeout: float) -> bool:
@@ -68,7 +81,7 @@ class EarlyServer:
         import httpx
 
         deadline = time.monotonic() + timeout
-        with httpx.Client() as client:
+        with httpx.Client(timeout=POLL_TIMEOUT_SECONDS) as client:
             while time.monotonic() < deadline:
                 if self.process is None or self.process.poll() is not None:
                     return False
@@ -85,39 +98,50 @@ class EarlyServer:
         self.log_file.flush()
         return Path(self.log_file.name).read_text(errors="replace")[-LOG_TAIL_CHARS:]
 
-    def stop(self) -> None:
+    def stop(self, keep_log: bool = False) -> None:
+        """Stop the server; its log is deleted unless kept, or unless the server had died by itself (reported)."""
         if self.process is None:
             return
-        self.process.terminate()
-        try:
-            self.process.wait(timeout=STOP_SECONDS)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
+        died = self.process.poll()
+        if died is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=STOP_SECONDS)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        elif not keep_log:  # (a caller that keeps the log has reported it already)
+            log.warning("the early Prefect server had exited by itself (code %s); its output is in %s:\n%s",
+                        died, self.log_file.name, self.log_tail())
         self.process = None
         self.log_file.close()
-        Path(self.log_file.name).unlink(missing_ok=True)
+        if died is None and not keep_log:
+            Path(self.log_file.name).unlink(missing_ok=True)
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+def _no_flow_in_this_process(argv: list[str]) -> bool:
+    """Hydra only prints (--help, --cfg, ...), or a multirun hands its jobs to other processes."""
+    if any(arg in NO_RUN_FLAGS for arg in argv):
+        return True
+    multirun = any(arg in ("-m", "--multirun") for arg in argv)
+    return multirun and any(arg.startswith("hydra/launcher=") and arg != "hydra/launcher=basic" for arg in argv)
 
 
-def start_early() -> None:
+def start_early(argv: list[str] | None = None) -> None:
     """Launch the temporary server now (once per process) unless the user points Prefect elsewhere."""
     global _server
-    if _server is not None or os.environ.get(OPT_OUT, "1") == "0" or os.environ.get("PREFECT_API_URL"):
+    argv = sys.argv[1:] if argv is None else argv
+    opted_out = os.environ.get(OPT_OUT, "1").strip().lower() in ("0", "false", "no", "off")
+    if _server is not None or opted_out or os.environ.get("PREFECT_API_URL") or _no_flow_in_this_process(argv):
         return
     _server = EarlyServer()
 
 
-def stop_early() -> None:
+def stop_early(keep_log: bool = False) -> None:
     """Stop the early server (also done at exit)."""
     global _server
     if _server is not None:
-        _server.stop()
+        _server.stop(keep_log)
         _server = None
 
 
@@ -139,8 +163,8 @@ def server_settings() -> dict[Any, str]:
     if not _server.wait_healthy(PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value()):
         log.warning(
             "the early Prefect server did not start (%s); Prefect starts its own temporary server instead. "
-            "Its output ended with:\n%s", _server.api_url, _server.log_tail(),
+            "Its output (%s) ended with:\n%s", _server.api_url, _server.log_file.name, _server.log_tail(),
         )  # fmt: skip
-        stop_early()
+        stop_early(keep_log=True)
         return {}
     return {PREFECT_API_URL: _server.api_url}

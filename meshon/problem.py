@@ -123,7 +123,7 @@ def region_surface_points(
 
 
 def _region_point_count(n_region: int, n_accessory: int, per_accessory_vertex: float, max_samples: int | None) -> int:
-    wanted = int(np.ceil(per_accessory_vertex * n_accessory))
+    wanted = int(np.ceil(per_accessory_vertex * n_accessory - 1e-9))  # 1.1 x 100 is 110, not 111
     return wanted if max_samples is None else min(wanted, n_region + max_samples)
 
 

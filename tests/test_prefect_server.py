@@ -26,7 +26,7 @@ def api_url_of_this_run() -> str:
 def test_flow_runs_on_the_early_server(monkeypatch, tmp_path):
     monkeypatch.delenv("PREFECT_API_URL", raising=False)
     monkeypatch.setenv("PREFECT_HOME", str(tmp_path / "home"))  # a fresh database: migrations take a while
-    prefect_server.start_early()
+    prefect_server.start_early([])
     server = prefect_server._server
     assert server is not None and server.process.poll() is None
     with temporary_settings(updates={PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS: 120}):
@@ -44,7 +44,7 @@ def test_flow_runs_on_the_early_server(monkeypatch, tmp_path):
 
 def test_a_configured_server_is_left_alone(monkeypatch):
     monkeypatch.setenv("PREFECT_API_URL", "http://127.0.0.1:9/api")
-    prefect_server.start_early()
+    prefect_server.start_early([])
     assert prefect_server._server is None
     assert prefect_server.server_settings() == {}
 
@@ -52,7 +52,7 @@ def test_a_configured_server_is_left_alone(monkeypatch):
 def test_opt_out(monkeypatch):
     monkeypatch.delenv("PREFECT_API_URL", raising=False)
     monkeypatch.setenv(prefect_server.OPT_OUT, "0")
-    prefect_server.start_early()
+    prefect_server.start_early([])
     assert prefect_server._server is None
 
 
@@ -60,11 +60,40 @@ def test_a_server_that_cannot_start_falls_back_with_its_output(monkeypatch, tmp_
     monkeypatch.delenv("PREFECT_API_URL", raising=False)
     missing = tmp_path / "no" / "such" / "dir" / "prefect.db"
     monkeypatch.setenv("PREFECT_SERVER_DATABASE_CONNECTION_URL", f"sqlite+aiosqlite:///{missing}")
-    prefect_server.start_early()
+    prefect_server.start_early([])
     server = prefect_server._server
     with caplog.at_level(logging.WARNING, logger="meshon.flows"):
-        assert prefect_server.server_settings() == {}
+        with temporary_settings(updates={PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS: 120}):
+            assert prefect_server.server_settings() == {}
     assert prefect_server._server is None and server.process is None
-    warning = caplog.records[-1].getMessage()
-    assert "did not start" in warning and "Prefect starts its own" in warning
-    assert "Error" in warning or "error" in warning  # the server's own words are quoted
+    warnings = [r.getMessage() for r in caplog.records if r.name == "meshon.flows"]
+    assert len(warnings) == 1 and "did not start" in warnings[0] and "Prefect starts its own" in warnings[0]
+    kept = Path(server.log_file.name)
+    assert str(kept) in warnings[0] and kept.is_file()  # the log is kept for the user ...
+    assert kept.read_text().strip() and kept.read_text()[-200:] in warnings[0]  # ... and its end quoted
+    kept.unlink()
+
+
+def test_no_server_when_no_flow_runs_here(monkeypatch):
+    monkeypatch.delenv("PREFECT_API_URL", raising=False)
+    for argv in (["--help"], ["--cfg", "job"], ["--multirun", "hydra/launcher=joblib", "example=a,b"]):
+        prefect_server.start_early(argv)
+        assert prefect_server._server is None, argv
+    monkeypatch.setenv(prefect_server.OPT_OUT, "false")
+    prefect_server.start_early(["example=a"])
+    assert prefect_server._server is None
+
+
+def test_a_server_that_dies_mid_run_keeps_its_log(monkeypatch, tmp_path, caplog):
+    monkeypatch.delenv("PREFECT_API_URL", raising=False)
+    monkeypatch.setenv("PREFECT_HOME", str(tmp_path / "home"))
+    prefect_server.start_early([])
+    server = prefect_server._server
+    server.process.kill()
+    server.process.wait()
+    with caplog.at_level(logging.WARNING, logger="meshon.flows"):
+        prefect_server.stop_early()
+    kept = Path(server.log_file.name)
+    assert kept.is_file() and any("exited by itself" in r.getMessage() and str(kept) in r.getMessage()
+                                  for r in caplog.records if r.name == "meshon.flows")
+    kept.unlink()
