@@ -33,7 +33,7 @@ from prefect import flow
 from prefect.settings import PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
 from tqdm import tqdm
 
-from flows.compose import EXAMPLES, REPO, STAGES
+from flows.compose import EXAMPLES, REPO, STAGES, check_output_dir
 from flows.runners import make_task_runner
 from meshon.errors import InputError
 from meshon.io.atomic import write_json
@@ -285,6 +285,7 @@ def write_results(rows: list[dict], out: Path) -> Any:
 
 def run_benchmark(example_dirs: list[Path], cfg: dict, output_dir: Path) -> list[dict]:
     """Run the flow with the configured task runner; Prefect's cache records under ``cfg['store_dir']``."""
+    check_output_dir(output_dir)
     store = Path(cfg["store_dir"]).resolve()
     configured = benchmark.with_options(task_runner=make_task_runner(cfg["task_runner"]))
     settings = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings()}

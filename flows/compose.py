@@ -89,10 +89,18 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
     return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic)
 
 
+def check_output_dir(output_dir: Path) -> None:
+    """Refuse an output folder that cannot be written, before any stage runs rather than after."""
+    for path in (output_dir, *output_dir.parents):
+        if path.exists():
+            if not path.is_dir():
+                raise InputError(f"output_dir={output_dir}: {path} exists and is not a folder")
+            return
+
+
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path) -> dict:
     """Run the flow with Prefect's result store (the cache records) under ``cfg['store_dir']``."""
-    if output_dir.exists() and not output_dir.is_dir():  # found before any stage runs, not after
-        raise InputError(f"output_dir={output_dir}: exists and is not a folder")
+    check_output_dir(output_dir)
     store = Path(cfg["store_dir"]).resolve()
     settings = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings()}
     with temporary_settings(updates=settings):

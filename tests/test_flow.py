@@ -10,6 +10,7 @@ from omegaconf import OmegaConf
 from prefect.testing.utilities import prefect_test_harness
 
 from evaluation.independent_check import ipc_intersects, vertices_inside
+from flows.benchmark import run_benchmark
 from flows.compose import run_compose
 from meshon.errors import InputError
 from meshon.io.example import load_example
@@ -103,6 +104,9 @@ def test_compose_writes_outputs_and_caches(tmp_path):
 def test_output_dir_that_is_a_file_is_refused_before_any_stage(tmp_path):
     taken = tmp_path / "out"
     taken.write_text("not a folder")
-    with pytest.raises(InputError, match=f"output_dir={taken}: exists and is not a folder"):
+    with pytest.raises(InputError, match=f"output_dir={taken}: {taken} exists and is not a folder"):
         run_compose(EXAMPLES / "torus_capsule", config(tmp_path), taken)
+    below = taken / "sub" / "dir"  # a file on the way to the folder is refused the same way
+    with pytest.raises(InputError, match=f"output_dir={below}: {taken} exists and is not a folder"):
+        run_benchmark([EXAMPLES / "torus_capsule"], config(tmp_path), below)
     assert not (tmp_path / "store").exists()  # nothing ran
