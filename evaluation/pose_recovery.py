@@ -30,7 +30,7 @@ from flows.compose import EXAMPLES, REPO
 from meshon.geometry.bvh import TriangleBVH
 from meshon.io.example import load_example
 from meshon.io.export import write_fitted_accessory
-from meshon.io.mesh import load_mesh
+from meshon.io.mesh import TriangleMesh, load_mesh
 from meshon.problem import build_problem
 from meshon.rigid.pipeline import fit_rigid
 
@@ -48,7 +48,7 @@ def perturbation(rng: np.random.Generator, center: np.ndarray, diagonal: float) 
     return m
 
 
-def near_accessory_region(base: object, accessory: object, radius: float) -> np.ndarray:
+def near_accessory_region(base: TriangleMesh, accessory: TriangleMesh, radius: float) -> np.ndarray:
     """Base faces whose centroid lies within radius x accessory diagonal of the placed accessory."""
     centroids = base.vertices[base.faces].mean(axis=1)
     distance = TriangleBVH(accessory.vertices, accessory.faces).distance(centroids)
