@@ -76,6 +76,33 @@ def fit(folder: Path, cfg: dict) -> tuple[np.ndarray, object]:
     return problem.frames.pose_to_matrix(pose), example
 
 
+def recover(case_dir: Path, moved: np.ndarray, cfg: dict) -> dict:
+    """Move the example's accessory by ``moved`` (4x4), fit it back; vertex RMS / diagonal before and after."""
+    original = load_example(case_dir)
+    acc = original.accessory
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        spec = yaml.safe_load((case_dir / "example.yaml").read_text())
+        shutil.copyfile(original.spec.base_mesh, folder / original.spec.base_mesh.name)
+        shutil.copyfile(original.spec.region, folder / "region.txt")
+        acc_name = f"accessory{acc.path.suffix}"
+        write_fitted_accessory(acc, moved, folder / acc_name)
+        spec["base"]["mesh"] = original.spec.base_mesh.name
+        spec["accessory"]["mesh"] = acc_name
+        spec["region"] = "region.txt"
+        (folder / "example.yaml").write_text(yaml.safe_dump(spec))
+        matrix, example = fit(folder, cfg)
+    fitted = example.accessory.vertices @ matrix[:3, :3].T + matrix[:3, 3]
+    rms = float(np.sqrt(((fitted - acc.vertices) ** 2).sum(axis=1).mean()) / acc.bbox_diagonal)
+    start = example.accessory.vertices
+    start_rms = float(np.sqrt(((start - acc.vertices) ** 2).sum(axis=1).mean()) / acc.bbox_diagonal)
+    base = original.base
+    free = not ipc_intersects(base.vertices, base.faces, fitted, acc.faces) and not vertices_inside(
+        base.vertices, base.faces, fitted
+    ).any()
+    return {"perturbed_rms": start_rms, "fitted_rms": rms, "intersection_free": bool(free)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--trials", type=int, default=3)
@@ -101,32 +128,10 @@ def main() -> None:
         name = f"pair_{Path(acc_name).stem}_on_{Path(base_name).stem}"
         cases[name] = pair_example(args.meshes / base_name, args.meshes / acc_name, args.radius, pairs_dir / name)
     for name, case_dir in cases.items():
-        original = load_example(case_dir)
-        acc = original.accessory
+        acc = load_example(case_dir).accessory
         for trial in range(args.trials):
-            with tempfile.TemporaryDirectory() as tmp:
-                folder = Path(tmp)
-                spec = yaml.safe_load((case_dir / "example.yaml").read_text())
-                shutil.copyfile(original.spec.base_mesh, folder / original.spec.base_mesh.name)
-                shutil.copyfile(original.spec.region, folder / "region.txt")
-                moved = perturbation(rng, acc.vertices.mean(axis=0), acc.bbox_diagonal)
-                acc_name = f"accessory{acc.path.suffix}"
-                write_fitted_accessory(acc, moved, folder / acc_name)
-                spec["base"]["mesh"] = original.spec.base_mesh.name
-                spec["accessory"]["mesh"] = acc_name
-                spec["region"] = "region.txt"
-                (folder / "example.yaml").write_text(yaml.safe_dump(spec))
-                matrix, example = fit(folder, cfg)
-            fitted = example.accessory.vertices @ matrix[:3, :3].T + matrix[:3, 3]
-            rms = float(np.sqrt(((fitted - acc.vertices) ** 2).sum(axis=1).mean()) / acc.bbox_diagonal)
-            start = example.accessory.vertices
-            start_rms = float(np.sqrt(((start - acc.vertices) ** 2).sum(axis=1).mean()) / acc.bbox_diagonal)
-            base = original.base
-            free = not ipc_intersects(base.vertices, base.faces, fitted, acc.faces) and not vertices_inside(
-                base.vertices, base.faces, fitted
-            ).any()
-            rows.append({"example": name, "trial": trial, "perturbed_rms": start_rms, "fitted_rms": rms,
-                         "intersection_free": bool(free)})
+            moved = perturbation(rng, acc.vertices.mean(axis=0), acc.bbox_diagonal)
+            rows.append({"example": name, "trial": trial, **recover(case_dir, moved, cfg)})
             print(json.dumps(rows[-1]))  # noqa: T201
     pairs_tmp.cleanup()
     args.output.write_text(json.dumps(rows, indent=2))

@@ -8,8 +8,11 @@ from tasks.stage import cache_key_fn, run_stage
 @task(name="step3_rigid_finetune", cache_key_fn=cache_key_fn, persist_result=True, result_serializer="json")
 def step3_rigid_finetune(example: dict, upstream: dict, cfg: dict, store: str, progress: bool = True) -> dict:
     from meshon.rigid.finetune import Step3Config, rigid_finetune
+    from meshon.rigid.pose import Pose
 
     config = Step3Config(**cfg)
+    alternatives = [Pose.from_dict(p) for p in upstream.get("info", {}).get("alternatives", [])]  # Step 2's other poses
     return run_stage(
-        "step3_rigid_finetune", example, upstream, cfg, store, lambda problem, pose: rigid_finetune(problem, pose, config, progress)
+        "step3_rigid_finetune", example, upstream, cfg, store,
+        lambda problem, pose: rigid_finetune(problem, pose, config, progress, alternatives),
     )

@@ -72,3 +72,103 @@ def test_rigid_stages_end_intersection_free_and_tight(problem, cfg):
     assert not ipc_intersects(problem.base_vertices, problem.base_faces, world, problem.accessory_faces)
     assert not vertices_inside(problem.base_vertices, problem.base_faces, world).any()
     assert m3["accessory_gap_p10"] < 0.01
+
+
+def test_batched_proximity_equals_one_pose_at_a_time(problem):
+    from meshon.rigid.pose import Pose
+    from meshon.rigid.rotation import axis_angle_to_matrix
+
+    rng = np.random.default_rng(3)
+    poses = [Pose(axis_angle_to_matrix(rng.normal(0, 0.5, 3)), rng.normal(0, 0.6, 3), rng.uniform(0.8, 2.0))
+             for _ in range(12)]
+    poses.append(Pose(np.eye(3), np.array([0.0, 0.0, 5.0]), 1.0))  # wholly beyond l: no query at all
+    for threshold in (None, 0.5):
+        distances = RigidDistances.build(problem, 64, 0, threshold)
+        one_by_one = [distances.proximity_value(p, 0.5) for p in poses]
+        assert np.allclose(distances.proximity_values(poses, 0.5), one_by_one, rtol=1e-9, atol=1e-12)
+        assert len(set(np.round(one_by_one, 6))) > 5  # the poses really differ
+
+
+def test_restarts_turn_about_the_principal_axes(problem):
+    from scipy.spatial.transform import Rotation
+
+    from meshon.rigid.pose import Pose
+    from meshon.rigid.tight_fit import restart_poses
+
+    pose = Pose(Rotation.from_rotvec([0.3, -0.2, 0.1]).as_matrix(), np.array([0.1, 0.2, 0.3]), 1.5)
+    starts = restart_poses(problem, pose, 0.26)
+    assert len(starts) == 6
+    _, axes = np.linalg.eigh(np.cov(problem.accessory_vertices.T))
+    for k, (_, start) in enumerate(starts):
+        turn = Rotation.from_matrix(start.rotation @ pose.rotation.T).as_rotvec()
+        assert np.isclose(np.linalg.norm(turn), 0.26)
+        assert np.isclose(abs(turn @ (pose.rotation @ axes[:, k // 2])), 0.26)  # about principal axis k // 2
+        assert np.allclose(start.translation, pose.translation) and start.scale == pose.scale
+
+
+def test_distinct_minima_are_told_apart_up_to_symmetry(problem):
+    from meshon.rigid.pose import Pose
+    from meshon.rigid.rotation import axis_angle_to_matrix
+    from meshon.rigid.tight_fit import _SurfaceSet
+
+    pose = Pose(np.eye(3), np.zeros(3), 1.3)
+    kept = _SurfaceSet(problem.accessory_vertices, 0.02)
+    kept.add(pose)
+    # the torus ring is symmetric about its axis (local z): a small turn about it moves every vertex
+    # but not the surface; a shift by 5% of its size moves the surface
+    axis = np.linalg.eigh(np.cov(problem.accessory_vertices.T))[1][:, 2]
+    turned = Pose(axis_angle_to_matrix(0.05 * axis), np.zeros(3), 1.3)
+    assert np.sqrt(((turned.apply(problem.accessory_vertices) - pose.apply(problem.accessory_vertices)) ** 2)
+                   .sum(1).mean()) > 0.02 * 1.3 / 3
+    assert not kept.is_new(turned)
+    assert kept.is_new(Pose(np.eye(3), np.array([0.05 * 1.3, 0.0, 0.0]), 1.3))
+
+
+def test_step1_restarts_keep_the_lowest_minimum_and_list_the_others(problem, cfg):
+    r0 = initialize(problem, InitConfig(**{**cfg["init"], "orientation": "input"}), progress=False)
+    plain = tight_fit(problem, r0.pose, Step1Config(**{**cfg["step1"], "restart_angle": 0.0}), progress=False)
+    r1 = tight_fit(problem, r0.pose, Step1Config(**{**cfg["step1"], "restart_angle": 1.2}), progress=False)
+    table = r1.info["restarts"]
+    assert len(table) == 7 and table[0]["new_minimum"]
+    assert [row["proximity"] for row in table] == sorted(row["proximity"] for row in table)
+    assert r1.info["final_proximity"] == table[0]["proximity"] <= plain.info["final_proximity"]
+    assert len(r1.info["alternatives"]) == sum(row["new_minimum"] for row in table) - 1
+    assert all(v >= r1.info["final_proximity"] for v in r1.info["alternative_proximity"])
+
+
+def test_step2_goes_towards_the_step1_minimum_that_comes_tightest(problem, cfg):
+    from meshon.rigid.pose import Pose
+
+    r0 = initialize(problem, InitConfig(**{**cfg["init"], "orientation": "input"}), progress=False)
+    good = tight_fit(problem, r0.pose, Step1Config(**cfg["step1"]), progress=False).pose
+    far = Pose(good.rotation, good.translation + np.array([0.0, 0.0, 3.0]), good.scale)  # away from the finger
+    step2 = Step2Config(**cfg["step2"])
+    alone = trajectory_solve(problem, good, step2, progress=False)
+    both = trajectory_solve(problem, far, step2, progress=False, alternatives=[good, far])
+    assert both.info["targets"] == 3 and both.info["chosen_target"] == 1
+    assert both.info["target_proximity"][1] == both.info["final_proximity"]
+    assert np.isclose(both.info["final_proximity"], alone.info["final_proximity"], rtol=1e-9)
+    assert both.info["target_proximity"][0] > 2 * both.info["final_proximity"]
+    assert pose_metrics(problem, both.pose)["intersection_free"]
+    only_r1 = trajectory_solve(problem, far, Step2Config(**{**cfg["step2"], "alternative_targets": 0}),
+                               progress=False, alternatives=[good])
+    assert "targets" not in only_r1.info  # the paper's Step 2: towards R1 only
+    assert np.isclose(only_r1.info["final_proximity"], both.info["target_proximity"][0], rtol=1e-9)
+
+
+def test_step3_runs_from_every_free_start_and_keeps_the_tightest_end(problem, cfg):
+    from meshon.rigid.pose import Pose
+
+    r0 = initialize(problem, InitConfig(**{**cfg["init"], "orientation": "input"}), progress=False)
+    r1 = tight_fit(problem, r0.pose, Step1Config(**cfg["step1"]), progress=False)
+    r2 = trajectory_solve(problem, r1.pose, Step2Config(**cfg["step2"]), progress=False)
+    far = Pose(r2.pose.rotation, r2.pose.translation + np.array([0.0, 0.0, 1.5]), r2.pose.scale)  # free, off the finger
+    inside = r1.pose  # Step 1's pose intersects the finger: not a start
+    step3 = Step3Config(**{**cfg["step3"], "iterations": 60, "settle_iterations": 10})
+    alone = rigid_finetune(problem, r2.pose, step3, progress=False)
+    best = rigid_finetune(problem, far, step3, progress=False, alternatives=[inside, r2.pose])
+    assert best.info["starts"] == 2 and best.info["chosen_start"] == 1
+    assert best.info["start_proximity"][1] == best.info["final_proximity"]
+    assert np.isclose(best.info["final_proximity"], alone.info["final_proximity"], rtol=1e-9)
+    assert best.info["start_proximity"][0] > best.info["final_proximity"]
+    assert pose_metrics(problem, best.pose)["intersection_free"]

@@ -14,6 +14,7 @@ proximity_threshold: 0.5   # l of L_p ranking the timesteps, region units
 loss_points: 2048          # vertices per side of L_p for the best-screened timesteps; null = all
 screen_points: 256         # vertices per side of the first ranking of all n x m timesteps
 screen_keep: 200           # timesteps re-scored with loss_points
+alternative_targets: 2     # Step 1's other minima (lowest L_p first) that also get n trajectories; 0 = R1 only (the paper)
 criterion: exact           # exact (edge crossings + winding numbers) | barrier (the paper's L_IPC > 0)
 barrier_h: 0.01            # h of the barrier criterion, region units
 seed: 0

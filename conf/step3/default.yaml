@@ -23,4 +23,5 @@ min_separation: 1.0e-4       # accepted steps keep the accessory this far from t
 ccd: true                    # continuous collision check of every step (ipctk); false = end pose only
 max_backtracks: 8            # step halvings before a step is skipped
 max_points: null             # vertices per side in L_p; null = all
+alternative_starts: 2        # Step 2's free poses towards Step 1's other minima that Step 3 also runs from; the tightest end wins; 0 = the paper
 seed: 0

@@ -11,6 +11,11 @@ continuous collision detection (``ccd``, :mod:`meshon.contact.ccd`) with a separ
 ``min_separation``, and the new pose passes the exact intersection test; otherwise it is halved up to ``max_backtracks`` times, then the
 plain gradient direction is tried, then the step is skipped. A last settle phase lets kappa decay
 geometrically (interior-point continuation) and keeps the tightest accepted pose.
+
+When Step 2 also returned the tightest free timesteps towards Step 1's other minima, Step 3 runs
+from each of them too (up to ``alternative_starts``) and keeps the tightest end pose (lowest L_p):
+Steps 2 and 3 are local searches, and the start that is tightest after Step 2 need not be the
+one that ends tightest.
 """
 
 import logging
@@ -60,6 +65,7 @@ class Step3Config:
     ccd: bool  # continuous collision check of every step (straight-line vertex motion); false: end pose only
     max_backtracks: int
     max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
+    alternative_starts: int  # how many of Step 2's other free poses Step 3 also runs from (0: the paper)
     seed: int
 
 
@@ -98,8 +104,30 @@ def _balancing_stiffness(distances: RigidDistances, params: PoseParameters, cfg:
     return pull / max(abs(float(force)), 1e-30)
 
 
-def rigid_finetune(problem: CompositionProblem, pose: Pose, cfg: Step3Config, progress: bool = True) -> StageResult:
-    """Run Step 3 from the intersection-free ``pose``; every returned or visited pose is exact-checked."""
+def rigid_finetune(
+    problem: CompositionProblem, pose: Pose, cfg: Step3Config, progress: bool = True,
+    alternatives: list[Pose] | tuple[Pose, ...] = (),
+) -> StageResult:
+    """Run Step 3 from ``pose`` and from up to ``cfg.alternative_starts`` intersection-free
+    ``alternatives``; returns the run that ends tightest (lowest L_p)."""
+    result = _finetune_one(problem, pose, cfg, progress)
+    if not alternatives[: cfg.alternative_starts]:
+        return result
+    test = IntersectionTest(problem)  # Step 2's alternatives are free; Step 1's (Step 2 left out) are not
+    others = [p for p in alternatives[: cfg.alternative_starts] if not test.intersects(p)]
+    if not others:
+        return result
+    results = [result, *(_finetune_one(problem, p, cfg, progress) for p in others)]
+    proximity = [r.info.get("final_proximity", float("inf")) for r in results]  # inf: a skipped start
+    chosen = int(np.argmin(proximity))
+    best = results[chosen]
+    best.info.update(starts=len(results), chosen_start=chosen, start_proximity=proximity)
+    log.info("step3: start %d of %d ends tightest (L_p %.4g)", chosen, len(results), proximity[chosen])
+    return best
+
+
+def _finetune_one(problem: CompositionProblem, pose: Pose, cfg: Step3Config, progress: bool) -> StageResult:
+    """Step 3 from the intersection-free ``pose``; every returned or visited pose is exact-checked."""
     distances = RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
     barrier_distances = RigidDistances.build(problem, None, cfg.seed)
     test = IntersectionTest(problem)

@@ -120,6 +120,28 @@ class RigidDistances:
         region_sq = self._fill(len(self.region_points), rids, ((points - nearest) ** 2).sum(-1))
         return acc_sq, region_sq
 
+    def proximity_values(self, poses: list[Pose], threshold: float) -> np.ndarray:
+        """L_p (P,) of many fixed poses, as :meth:`proximity_value`, with one BVH query per side for all."""
+        cap = threshold**2
+        far_value = cap if self.threshold is None else min(self.threshold**2, cap)  # of provably far entries
+        acc_world = [pose.apply(self.acc_local) for pose in poses]  # P x (Na, 3)
+        acc_ids = [self._acc_candidates(x) for x in acc_world]
+        region_ids = [self._region_candidates(pose) for pose in poses]
+        region_local = [pose.inverse_apply(self.region_points[ids]) for pose, ids in zip(poses, region_ids, strict=True)]
+        split_acc = np.cumsum([len(ids) for ids in acc_ids])[:-1]
+        split_region = np.cumsum([len(ids) for ids in region_ids])[:-1]
+        queries = np.concatenate([x[ids] for x, ids in zip(acc_world, acc_ids, strict=True)]).reshape(-1, 3)
+        nearest = np.split(self._nearest_on_region(queries), split_acc)
+        local = np.concatenate(region_local).reshape(-1, 3)
+        nearest_local = np.split(self._nearest_on_accessory_local(local), split_region)
+        values = np.empty(len(poses))
+        for k, pose in enumerate(poses):
+            near_acc = ((acc_world[k][acc_ids[k]] - nearest[k]) ** 2).sum(-1)
+            near_region = (((region_local[k] - nearest_local[k]) * pose.scale) ** 2).sum(-1)
+            far = (len(self.acc_local) - len(acc_ids[k])) + (len(self.region_points) - len(region_ids[k]))
+            values[k] = np.minimum(near_acc, cap).sum() + np.minimum(near_region, cap).sum() + far * far_value
+        return values
+
     def tightness(self, pose: Pose, threshold: float) -> float:
         """Mean clamped squared distance of each side, summed: lower is tighter (size-independent)."""
         acc_sq, region_sq = self.squared_terms(pose)

@@ -5,6 +5,7 @@ import time
 from meshon.problem import CompositionProblem
 from meshon.rigid.finetune import Step3Config, rigid_finetune
 from meshon.rigid.initialize import InitConfig, initialize
+from meshon.rigid.pose import Pose
 from meshon.rigid.result import StageResult
 from meshon.rigid.tight_fit import Step1Config, tight_fit
 from meshon.rigid.trajectory import Step2Config, trajectory_solve
@@ -15,13 +16,17 @@ def fit_rigid(problem: CompositionProblem, cfg: dict, progress: bool = False) ->
 
     Returns ``{stage: (result, seconds)}`` in pipeline order; the last result's pose is R3.
     """
+    results: dict[str, tuple[StageResult, float]] = {}
+
+    def alternatives(stage: str) -> list[Pose]:  # a stage's other candidate outputs, for the next stage
+        return [Pose.from_dict(p) for p in results[stage][0].info.get("alternatives", [])]
+
     stages = (
         ("initialize", lambda pose: initialize(problem, InitConfig(**cfg["init"]), progress)),
         ("step1", lambda pose: tight_fit(problem, pose, Step1Config(**cfg["step1"]), progress=progress)),
-        ("step2", lambda pose: trajectory_solve(problem, pose, Step2Config(**cfg["step2"]), progress)),
-        ("step3", lambda pose: rigid_finetune(problem, pose, Step3Config(**cfg["step3"]), progress)),
+        ("step2", lambda pose: trajectory_solve(problem, pose, Step2Config(**cfg["step2"]), progress, alternatives("step1"))),
+        ("step3", lambda pose: rigid_finetune(problem, pose, Step3Config(**cfg["step3"]), progress, alternatives("step2"))),
     )
-    results: dict[str, tuple[StageResult, float]] = {}
     pose = None
     for name, run in stages:
         tic = time.perf_counter()

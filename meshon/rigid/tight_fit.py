@@ -1,12 +1,21 @@
 """Step 1: rigid tight fit, possibly with intersections (paper Sec. 3.1).
 
 Minimizes the masked two-sided proximity loss L_p over the 6D rotation, translation and scale.
+
+L_p ignores penetration, so its deepest minimum can be one that no intersection-free pose comes
+near (an aviator's temple sunk into the head). Optional *restarts* (basin hopping) look for the
+other minima: from R1, the accessory is turned by +-``restart_angle`` about each of its three
+principal axes and refitted. R1 stays the lowest-L_p minimum, as in the paper; the distinct other
+minima are returned as ``info["alternatives"]`` for Step 2, which keeps whichever target lets an
+intersection-free pose come tightest (:mod:`meshon.rigid.trajectory`).
 """
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import numpy as np
 import torch
+from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from meshon.losses.proximity import proximity_loss
@@ -14,6 +23,7 @@ from meshon.problem import CompositionProblem
 from meshon.rigid.objective import RigidDistances
 from meshon.rigid.pose import Pose, PoseParameters
 from meshon.rigid.result import StageResult
+from meshon.rigid.rotation import axis_angle_to_matrix
 
 log = logging.getLogger(__name__)
 
@@ -27,6 +37,11 @@ class Step1Config:
     proximity_threshold: float  # l, region units (paper: 0.5)
     max_points: int | None  # vertices per side used in L_p (None: all)
     seed: int
+    restart_angle: float = 0.0  # radians; restarts turn R1 by +-this about each principal axis (0: none, the paper)
+    restart_iterations: int = 0  # Step-1 iterations of each restart
+    restart_points: int | None = None  # vertices per side in a restart's L_p (None: all)
+    restart_distinct: float = 0.0  # a restart is a new minimum if its surface lies this far from the kept ones
+    # (RMS nearest-vertex distance, as a fraction of the posed accessory's bounding-box diagonal)
 
 
 def make_optimizer(params: PoseParameters, lr_rotation: float, lr_translation: float, lr_scale: float) -> torch.optim.Adam:
@@ -39,20 +54,15 @@ def make_optimizer(params: PoseParameters, lr_rotation: float, lr_translation: f
     )
 
 
-def tight_fit(
-    problem: CompositionProblem,
-    pose: Pose,
-    cfg: Step1Config,
-    distances: RigidDistances | None = None,
-    progress: bool = True,
-) -> StageResult:
-    """Run Step 1 from ``pose``; returns the pose with the lowest L_p seen."""
-    distances = distances or RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
+def _descend(
+    pose: Pose, cfg: Step1Config, distances: RigidDistances, progress: bool, desc: str = "step1 tight fit"
+) -> tuple[Pose, float, list[float]]:
+    """Adam on L_p from ``pose``: (the pose with the lowest L_p seen, that L_p, L_p per iteration)."""
     params = PoseParameters(pose)
     optimizer = make_optimizer(params, cfg.lr_rotation, cfg.lr_translation, cfg.lr_scale)
     losses: list[float] = []
     best = (float("inf"), pose)
-    for _ in tqdm(range(cfg.iterations), desc="step1 tight fit", disable=not progress, leave=False):
+    for _ in tqdm(range(cfg.iterations), desc=desc, disable=not progress, leave=False):
         optimizer.zero_grad()
         loss = proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)
         loss.backward()
@@ -64,4 +74,79 @@ def tight_fit(
     final = distances.proximity_value(params.pose(), cfg.proximity_threshold)
     if final < best[0]:
         best = (final, params.pose())
-    return StageResult(best[1], {"proximity": losses}, {"final_proximity": best[0]})
+    return best[1], best[0], losses
+
+
+def restart_poses(problem: CompositionProblem, pose: Pose, angle: float) -> list[tuple[str, Pose]]:
+    """``pose`` turned by +-``angle`` (radians) about each principal axis of the accessory, about its centroid."""
+    local = problem.accessory_vertices  # (Va, 3), centred on the vertex centroid (the local origin)
+    _, axes = np.linalg.eigh(np.cov(local.T))  # columns: principal axes, local frame
+    starts = []
+    for k in range(3):
+        axis = pose.rotation @ axes[:, k]  # (3,) base frame
+        for sign in (1.0, -1.0):
+            turn = axis_angle_to_matrix(sign * angle * axis)
+            starts.append((f"{'+' if sign > 0 else '-'}axis{k}", Pose(turn @ pose.rotation, pose.translation, pose.scale)))
+    return starts
+
+
+class _SurfaceSet:
+    """Posed accessory vertex sets kept so far; tells a new minimum from one already found."""
+
+    def __init__(self, local: np.ndarray, tolerance: float) -> None:
+        self.local, self.tolerance = local, tolerance  # (N, 3) local vertices, fraction of the posed diagonal
+        self.trees: list[cKDTree] = []
+
+    def add(self, pose: Pose) -> None:
+        self.trees.append(cKDTree(pose.apply(self.local)))
+
+    def is_new(self, pose: Pose) -> bool:
+        """Whether the posed surface is farther than the tolerance from every kept one (symmetric RMS)."""
+        points = pose.apply(self.local)
+        limit = self.tolerance * pose.scale  # the local bounding-box diagonal is 1
+        own = cKDTree(points)
+        for tree in self.trees:
+            forward = tree.query(points)[0]
+            backward = own.query(tree.data)[0]
+            if np.sqrt(0.5 * (np.mean(forward**2) + np.mean(backward**2))) <= limit:
+                return False
+        return True
+
+
+def tight_fit(
+    problem: CompositionProblem,
+    pose: Pose,
+    cfg: Step1Config,
+    distances: RigidDistances | None = None,
+    progress: bool = True,
+) -> StageResult:
+    """Run Step 1 from ``pose``; returns the lowest-L_p minimum found, other minima in ``info["alternatives"]``."""
+    distances = distances or RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
+    best_pose, best_value, losses = _descend(pose, cfg, distances, progress)
+    info: dict = {"final_proximity": best_value}
+    if cfg.restart_angle <= 0 or cfg.restart_iterations <= 0:
+        return StageResult(best_pose, {"proximity": losses}, info)
+
+    restart_cfg = replace(cfg, iterations=cfg.restart_iterations)
+    restart_distances = RigidDistances.build(problem, cfg.restart_points, cfg.seed, cfg.proximity_threshold)
+    found = [("step1", best_value, best_pose)]
+    for name, start in tqdm(restart_poses(problem, best_pose, cfg.restart_angle), desc="step1 restarts",
+                            disable=not progress, leave=False):
+        pose_k = _descend(start, restart_cfg, restart_distances, progress=False)[0]
+        found.append((name, distances.proximity_value(pose_k, cfg.proximity_threshold), pose_k))
+    # the minima, lowest L_p first, each farther than restart_distinct from every lower one
+    rng = np.random.default_rng(cfg.seed)
+    sample = problem.accessory_vertices[rng.permutation(len(problem.accessory_vertices))[: cfg.restart_points]]
+    kept = _SurfaceSet(sample, cfg.restart_distinct)
+    minima, table = [], []
+    for name, value, pose_k in sorted(found, key=lambda item: item[1]):
+        new = kept.is_new(pose_k)
+        table.append({"start": name, "proximity": value, "new_minimum": new})
+        if new:
+            kept.add(pose_k)
+            minima.append((value, pose_k))
+    info.update(final_proximity=minima[0][0], restarts=table,
+                alternatives=[p.to_dict() for _, p in minima[1:]],
+                alternative_proximity=[v for v, _ in minima[1:]])
+    log.info("step1: L_p %.4g; %d restarts, %d other minima", minima[0][0], len(found) - 1, len(minima) - 1)
+    return StageResult(minima[0][1], {"proximity": losses}, info)

@@ -9,6 +9,11 @@ m timesteps (rotation by SLERP, translation and log-scale linearly); among all i
 timesteps the tightest one (lowest L_p) is R2. Timesteps are checked in order of increasing L_p
 and the first intersection-free one is taken, which gives the same argmin with fewer checks;
 L_p is first screened on a few vertices and only the best timesteps are scored in full.
+
+When Step 1 found other minima besides R1 (its restarts, :mod:`meshon.rigid.tight_fit`), up to
+``alternative_targets`` of them (lowest L_p first) get the same solve with n start poses, and the
+tightest intersection-free timestep over all of them is R2: the paper's criterion, searched over
+trajectories towards every Step-1 minimum.
 """
 
 import logging
@@ -44,6 +49,7 @@ class Step2Config:
     loss_points: int | None  # vertices per side used to rank timesteps (None: all)
     screen_points: int  # vertices per side of a first, cheap ranking of all n x m timesteps
     screen_keep: int  # timesteps re-ranked with loss_points after screening
+    alternative_targets: int  # how many of Step 1's other minima also get a solve (0: R1 only, the paper)
     criterion: str  # "exact" (edge crossings + winding numbers) or "barrier" (paper: L_IPC > 0)
     barrier_h: float  # h of the "barrier" criterion, region units
     seed: int
@@ -95,23 +101,23 @@ def trajectory(start: Pose, end: Pose, timesteps: int) -> list[Pose]:
     ]
 
 
-def _rank(problem: CompositionProblem, poses: list[Pose], cfg: Step2Config, progress: bool) -> list[tuple[int, float]]:
+def _rank(
+    problem: CompositionProblem, poses: list[Pose], cfg: Step2Config, fine: RigidDistances
+) -> list[tuple[int, float]]:
     """(index, L_p) of every pose, best first: a cheap screening on ``screen_points`` vertices per side,
-    then the best ``screen_keep`` re-scored on ``loss_points``; the rest follow in screening order."""
+    then the best ``screen_keep`` re-scored with ``fine``; the rest follow in screening order."""
     screen = RigidDistances.build(problem, cfg.screen_points, cfg.seed, cfg.proximity_threshold)
-    rough = np.array(
-        [screen.proximity_value(p, cfg.proximity_threshold)
-         for p in tqdm(poses, desc="step2 timesteps", disable=not progress, leave=False)]
-    )
+    rough = screen.proximity_values(poses, cfg.proximity_threshold)
     rough_order = np.argsort(rough, kind="stable")
-    fine = RigidDistances.build(problem, cfg.loss_points, cfg.seed, cfg.proximity_threshold)
-    head = [(int(i), fine.proximity_value(poses[i], cfg.proximity_threshold)) for i in rough_order[: cfg.screen_keep]]
+    keep = rough_order[: cfg.screen_keep]
+    fine_values = fine.proximity_values([poses[i] for i in keep], cfg.proximity_threshold)
+    head = [(int(i), float(v)) for i, v in zip(keep, fine_values, strict=True)]
     head.sort(key=lambda item: item[1])
     return head + [(int(i), float(rough[i])) for i in rough_order[cfg.screen_keep :]]
 
 
-def trajectory_solve(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool = True) -> StageResult:
-    """Run Step 2 from the Step-1 pose; returns the tightest intersection-free timestep."""
+def _solve_toward(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool) -> tuple[Pose, float, dict]:
+    """n intersection-free start poses around ``pose1``, SLERPed to it: (tightest free timestep, its L_p, info)."""
     rng = np.random.default_rng(cfg.seed)
     intersects = IntersectionCriterion(problem, cfg)
     sigma_rot, sigma_par = cfg.sigma_rotation, cfg.sigma_parallel
@@ -136,11 +142,14 @@ def trajectory_solve(problem: CompositionProblem, pose1: Pose, cfg: Step2Config,
             sigma_par *= cfg.widen_factor
 
     timesteps = [(i, k, p) for i, s in enumerate(starts) for k, p in enumerate(trajectory(s, pose1, cfg.timesteps))]
-    order = _rank(problem, [p for _, _, p in timesteps], cfg, progress)
+    fine = RigidDistances.build(problem, cfg.loss_points, cfg.seed, cfg.proximity_threshold)
+    order = _rank(problem, [p for _, _, p in timesteps], cfg, fine)
     checks_before = intersects.checks
-    for idx, score in order:
+    for rank, (idx, score) in enumerate(order):
         i, k, pose = timesteps[idx]
         if k == 0 or not intersects(pose):  # k == 0 is a start pose, already known to be free
+            if rank >= cfg.screen_keep:  # a screening value (fewer points): score it like the others
+                score = fine.proximity_value(pose, cfg.proximity_threshold)
             info = {
                 "start_poses_sampled": sampled,
                 "rounds": rounds,
@@ -151,7 +160,31 @@ def trajectory_solve(problem: CompositionProblem, pose1: Pose, cfg: Step2Config,
                 "timestep_checks": intersects.checks - checks_before,
                 "final_proximity": score,
                 "criterion": cfg.criterion,
+                "ranked_proximity": [s for _, s in order[: cfg.screen_keep]],
             }
-            log.info("step2: trajectory %d timestep %d/%d, L_p %.4g", i, k, cfg.timesteps - 1, score)
-            return StageResult(pose, {"ranked_proximity": [s for _, s in order[: cfg.screen_keep]]}, info)
+            return pose, score, info
     raise AssertionError("unreachable: every start pose is intersection-free")
+
+
+def trajectory_solve(
+    problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool = True,
+    alternatives: list[Pose] | tuple[Pose, ...] = (),
+) -> StageResult:
+    """Run Step 2 towards the Step-1 pose and up to ``cfg.alternative_targets`` of Step 1's other
+    minima (lowest L_p first); returns the tightest intersection-free timestep of them all, and the
+    other targets' ones (tightest first) in ``info["alternatives"]``."""
+    targets = [pose1, *alternatives[: cfg.alternative_targets]]
+    solves = [
+        _solve_toward(problem, target, cfg, progress)
+        for target in tqdm(targets, desc="step2 Step-1 minima", disable=not progress or len(targets) == 1, leave=False)
+    ]
+    order = np.argsort([score for _, score, _ in solves], kind="stable")
+    chosen = int(order[0])
+    pose, score, info = solves[chosen]
+    ranked = info.pop("ranked_proximity")
+    if len(targets) > 1:  # the other targets' results are intersection-free starts for Step 3 too
+        info.update(targets=len(targets), chosen_target=chosen, target_proximity=[s for _, s, _ in solves],
+                    alternatives=[solves[k][0].to_dict() for k in order[1:]])
+    log.info("step2: target %d of %d, trajectory %d timestep %d/%d, L_p %.4g", chosen, len(targets),
+             info["chosen_trajectory"], info["chosen_timestep"], cfg.timesteps - 1, score)
+    return StageResult(pose, {"ranked_proximity": ranked}, info)
