@@ -2,7 +2,7 @@
 
 Cache key of a stage = sha256(stage name, content hash of the example's files and the
 ``region`` settings, the upstream
-stage's key, the stage's own config section, the meshon code hash). So a re-run reuses every
+stage's key, the stage's own config section, the meshon code hash, the task wrappers' hash). So a re-run reuses every
 unchanged stage, and a change to ``step3.*`` re-runs Step 3 only. Artifacts live in
 ``<store>/stages/<stage>/<key>/``; Prefect's cache records (small JSON) in ``<store>/prefect``.
 """
@@ -28,6 +28,16 @@ log = logging.getLogger("meshon.tasks")
 RECORD = "record.json"
 
 
+@functools.cache
+def tasks_version() -> str:
+    """Hash of the task wrappers' source (``tasks/*.py``): they decide what a stage gets from upstream."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict) -> str:
     payload = {
         "stage": stage,
@@ -35,6 +45,7 @@ def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict) -> st
         "upstream": upstream["key"] if upstream else None,
         "cfg": cfg,
         "code": code_version(),
+        "tasks": tasks_version(),
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:20]
 

@@ -11,7 +11,9 @@ def step2_trajectory(example: dict, upstream: dict, cfg: dict, store: str, progr
     from meshon.rigid.trajectory import Step2Config, trajectory_solve
 
     config = Step2Config(**cfg)
-    alternatives = [Pose.from_dict(p) for p in upstream.get("info", {}).get("alternatives", [])]  # Step 1's other minima
+    # Step 1's other minima; none when this stage follows another one (the benchmark's leave-one-out rows)
+    follows = upstream is not None and upstream["stage"] == "step1_tight_fit"
+    alternatives = [Pose.from_dict(p) for p in upstream["info"].get("alternatives", [])] if follows else []
     return run_stage(
         "step2_trajectory", example, upstream, cfg, store,
         lambda problem, pose: trajectory_solve(problem, pose, config, progress, alternatives),

@@ -11,7 +11,9 @@ def step3_rigid_finetune(example: dict, upstream: dict, cfg: dict, store: str, p
     from meshon.rigid.pose import Pose
 
     config = Step3Config(**cfg)
-    alternatives = [Pose.from_dict(p) for p in upstream.get("info", {}).get("alternatives", [])]  # Step 2's other poses
+    # Step 2's other free poses; none when this stage follows another one (the benchmark's leave-one-out rows)
+    follows = upstream is not None and upstream["stage"] == "step2_trajectory"
+    alternatives = [Pose.from_dict(p) for p in upstream["info"].get("alternatives", [])] if follows else []
     return run_stage(
         "step3_rigid_finetune", example, upstream, cfg, store,
         lambda problem, pose: rigid_finetune(problem, pose, config, progress, alternatives),

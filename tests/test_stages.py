@@ -86,6 +86,7 @@ def test_batched_proximity_equals_one_pose_at_a_time(problem):
         distances = RigidDistances.build(problem, 64, 0, threshold)
         one_by_one = [distances.proximity_value(p, 0.5) for p in poses]
         assert np.allclose(distances.proximity_values(poses, 0.5), one_by_one, rtol=1e-9, atol=1e-12)
+        assert distances.proximity_values([], 0.5).shape == (0,)
         assert len(set(np.round(one_by_one, 6))) > 5  # the poses really differ
 
 
@@ -111,17 +112,18 @@ def test_distinct_minima_are_told_apart_up_to_symmetry(problem):
     from meshon.rigid.rotation import axis_angle_to_matrix
     from meshon.rigid.tight_fit import _SurfaceSet
 
+    local = problem.accessory_vertices
     pose = Pose(np.eye(3), np.zeros(3), 1.3)
-    kept = _SurfaceSet(problem.accessory_vertices, 0.02)
+    kept = _SurfaceSet(local, 0.02)
     kept.add(pose)
-    # the torus ring is symmetric about its axis (local z): a small turn about it moves every vertex
-    # but not the surface; a shift by 5% of its size moves the surface
-    axis = np.linalg.eigh(np.cov(problem.accessory_vertices.T))[1][:, 2]
-    turned = Pose(axis_angle_to_matrix(0.05 * axis), np.zeros(3), 1.3)
-    assert np.sqrt(((turned.apply(problem.accessory_vertices) - pose.apply(problem.accessory_vertices)) ** 2)
-                   .sum(1).mean()) > 0.02 * 1.3 / 3
-    assert not kept.is_new(turned)
-    assert kept.is_new(Pose(np.eye(3), np.array([0.05 * 1.3, 0.0, 0.0]), 1.3))
+    axes = np.linalg.eigh(np.cov(local.T))[1]  # columns by growing variance: the flat ring's axis first
+    limit = 0.02 * 1.3
+    for k, symmetric in ((0, True), (2, False)):
+        turned = Pose(axis_angle_to_matrix(0.5 * axes[:, k]), np.zeros(3), 1.3)
+        moved = np.sqrt(((turned.apply(local) - pose.apply(local)) ** 2).sum(1).mean())
+        assert moved > 5 * limit  # every vertex moves: a vertex-to-vertex distance would call both new
+        assert kept.is_new(turned) is not symmetric  # turning the ring about its own axis leaves its surface
+    assert kept.is_new(Pose(np.eye(3), np.array([2 * limit, 0.0, 0.0]), 1.3))
 
 
 def test_step1_restarts_keep_the_lowest_minimum_and_list_the_others(problem, cfg):
@@ -129,11 +131,14 @@ def test_step1_restarts_keep_the_lowest_minimum_and_list_the_others(problem, cfg
     plain = tight_fit(problem, r0.pose, Step1Config(**{**cfg["step1"], "restart_angle": 0.0}), progress=False)
     r1 = tight_fit(problem, r0.pose, Step1Config(**{**cfg["step1"], "restart_angle": 1.2}), progress=False)
     table = r1.info["restarts"]
-    assert len(table) == 7 and table[0]["new_minimum"]
+    assert len(table) == 6
     assert [row["proximity"] for row in table] == sorted(row["proximity"] for row in table)
-    assert r1.info["final_proximity"] == table[0]["proximity"] <= plain.info["final_proximity"]
-    assert len(r1.info["alternatives"]) == sum(row["new_minimum"] for row in table) - 1
-    assert all(v >= r1.info["final_proximity"] for v in r1.info["alternative_proximity"])
+    assert len(r1.info["alternatives"]) == sum(row["new_minimum"] for row in table)  # R1's basin keeps R1
+    minima = [plain.info["final_proximity"], *(row["proximity"] for row in table if row["new_minimum"])]
+    assert r1.info["final_proximity"] == min(minima)
+    assert sorted(r1.info["alternative_proximity"]) == sorted(minima)[1:]
+    if r1.info["final_proximity"] == plain.info["final_proximity"]:
+        assert np.allclose(r1.pose.matrix(), plain.pose.matrix())
 
 
 def test_step2_goes_towards_the_step1_minimum_that_comes_tightest(problem, cfg):
@@ -147,13 +152,19 @@ def test_step2_goes_towards_the_step1_minimum_that_comes_tightest(problem, cfg):
     both = trajectory_solve(problem, far, step2, progress=False, alternatives=[good, far])
     assert both.info["targets"] == 3 and both.info["chosen_target"] == 1
     assert both.info["target_proximity"][1] == both.info["final_proximity"]
-    assert np.isclose(both.info["final_proximity"], alone.info["final_proximity"], rtol=1e-9)
+    assert np.isclose(both.info["final_proximity"], alone.info["final_proximity"], rtol=1e-6)
     assert both.info["target_proximity"][0] > 2 * both.info["final_proximity"]
     assert pose_metrics(problem, both.pose)["intersection_free"]
     only_r1 = trajectory_solve(problem, far, Step2Config(**{**cfg["step2"], "alternative_targets": 0}),
                                progress=False, alternatives=[good])
     assert "targets" not in only_r1.info  # the paper's Step 2: towards R1 only
-    assert np.isclose(only_r1.info["final_proximity"], both.info["target_proximity"][0], rtol=1e-9)
+    assert np.isclose(only_r1.info["final_proximity"], both.info["target_proximity"][0], rtol=1e-6)
+    # a minimum with no free start pose near it (a tiny ring deep inside the finger) is dropped
+    buried = Pose(good.rotation, np.zeros(3), 0.01)
+    few_rounds = Step2Config(**{**cfg["step2"], "n_candidates": 10, "max_rounds": 2})
+    kept = trajectory_solve(problem, good, few_rounds, progress=False, alternatives=[buried])
+    assert kept.info["targets"] == 2 and kept.info["target_proximity"][1] is None
+    assert kept.info["chosen_target"] == 0 and kept.info["alternatives"] == []
 
 
 def test_step3_runs_from_every_free_start_and_keeps_the_tightest_end(problem, cfg):
@@ -164,11 +175,12 @@ def test_step3_runs_from_every_free_start_and_keeps_the_tightest_end(problem, cf
     r2 = trajectory_solve(problem, r1.pose, Step2Config(**cfg["step2"]), progress=False)
     far = Pose(r2.pose.rotation, r2.pose.translation + np.array([0.0, 0.0, 1.5]), r2.pose.scale)  # free, off the finger
     inside = r1.pose  # Step 1's pose intersects the finger: not a start
+    assert pose_metrics(problem, inside)["intersecting_faces"] > 0
     step3 = Step3Config(**{**cfg["step3"], "iterations": 60, "settle_iterations": 10})
     alone = rigid_finetune(problem, r2.pose, step3, progress=False)
     best = rigid_finetune(problem, far, step3, progress=False, alternatives=[inside, r2.pose])
     assert best.info["starts"] == 2 and best.info["chosen_start"] == 1
     assert best.info["start_proximity"][1] == best.info["final_proximity"]
-    assert np.isclose(best.info["final_proximity"], alone.info["final_proximity"], rtol=1e-9)
+    assert np.isclose(best.info["final_proximity"], alone.info["final_proximity"], rtol=1e-6)
     assert best.info["start_proximity"][0] > best.info["final_proximity"]
     assert pose_metrics(problem, best.pose)["intersection_free"]

@@ -118,11 +118,11 @@ def rigid_finetune(
     if not others:
         return result
     results = [result, *(_finetune_one(problem, p, cfg, progress) for p in others)]
-    proximity = [r.info.get("final_proximity", float("inf")) for r in results]  # inf: a skipped start
-    chosen = int(np.argmin(proximity))
+    proximity = [r.info.get("final_proximity") for r in results]  # None: a skipped start
+    chosen = int(np.argmin([np.inf if v is None else v for v in proximity]))
     best = results[chosen]
     best.info.update(starts=len(results), chosen_start=chosen, start_proximity=proximity)
-    log.info("step3: start %d of %d ends tightest (L_p %.4g)", chosen, len(results), proximity[chosen])
+    log.info("step3: start %d of %d ends tightest (L_p %s)", chosen, len(results), proximity[chosen])
     return best
 
 

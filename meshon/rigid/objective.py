@@ -122,6 +122,8 @@ class RigidDistances:
 
     def proximity_values(self, poses: list[Pose], threshold: float) -> np.ndarray:
         """L_p (P,) of many fixed poses, as :meth:`proximity_value`, with one BVH query per side for all."""
+        if not poses:
+            return np.empty(0)
         cap = threshold**2
         far_value = cap if self.threshold is None else min(self.threshold**2, cap)  # of provably far entries
         acc_world = [pose.apply(self.acc_local) for pose in poses]  # P x (Na, 3)

@@ -5,9 +5,11 @@ Minimizes the masked two-sided proximity loss L_p over the 6D rotation, translat
 L_p ignores penetration, so its deepest minimum can be one that no intersection-free pose comes
 near (an aviator's temple sunk into the head). Optional *restarts* (basin hopping) look for the
 other minima: from R1, the accessory is turned by +-``restart_angle`` about each of its three
-principal axes and refitted. R1 stays the lowest-L_p minimum, as in the paper; the distinct other
-minima are returned as ``info["alternatives"]`` for Step 2, which keeps whichever target lets an
-intersection-free pose come tightest (:mod:`meshon.rigid.trajectory`).
+principal axes and refitted (on a vertex subsample). A restart that falls back into a basin already
+found is dropped, so R1's own basin keeps the full-resolution R1. R1 is the lowest-L_p minimum, as
+in the paper; the others are returned as ``info["alternatives"]`` for Steps 2 and 3, which follow
+each of them and keep the tightest intersection-free result (:mod:`meshon.rigid.trajectory`,
+:mod:`meshon.rigid.finetune`).
 """
 
 import logging
@@ -129,24 +131,27 @@ def tight_fit(
 
     restart_cfg = replace(cfg, iterations=cfg.restart_iterations)
     restart_distances = RigidDistances.build(problem, cfg.restart_points, cfg.seed, cfg.proximity_threshold)
-    found = [("step1", best_value, best_pose)]
+    found = []
     for name, start in tqdm(restart_poses(problem, best_pose, cfg.restart_angle), desc="step1 restarts",
                             disable=not progress, leave=False):
         pose_k = _descend(start, restart_cfg, restart_distances, progress=False)[0]
         found.append((name, distances.proximity_value(pose_k, cfg.proximity_threshold), pose_k))
-    # the minima, lowest L_p first, each farther than restart_distinct from every lower one
+    # R1's basin keeps R1 (fitted on all points; a restart fits a subsample); then each restart, lowest
+    # L_p first, is a new minimum if it lies farther than restart_distinct from every one kept
     rng = np.random.default_rng(cfg.seed)
     sample = problem.accessory_vertices[rng.permutation(len(problem.accessory_vertices))[: cfg.restart_points]]
     kept = _SurfaceSet(sample, cfg.restart_distinct)
-    minima, table = [], []
+    kept.add(best_pose)
+    minima, table = [(best_value, best_pose)], []
     for name, value, pose_k in sorted(found, key=lambda item: item[1]):
         new = kept.is_new(pose_k)
         table.append({"start": name, "proximity": value, "new_minimum": new})
         if new:
             kept.add(pose_k)
             minima.append((value, pose_k))
+    minima.sort(key=lambda item: item[0])  # R1: the lowest minimum, as in the paper
     info.update(final_proximity=minima[0][0], restarts=table,
                 alternatives=[p.to_dict() for _, p in minima[1:]],
                 alternative_proximity=[v for v, _ in minima[1:]])
-    log.info("step1: L_p %.4g; %d restarts, %d other minima", minima[0][0], len(found) - 1, len(minima) - 1)
+    log.info("step1: L_p %.4g; %d restarts, %d other minima", minima[0][0], len(found), len(minima) - 1)
     return StageResult(minima[0][1], {"proximity": losses}, info)

@@ -173,18 +173,21 @@ def trajectory_solve(
     """Run Step 2 towards the Step-1 pose and up to ``cfg.alternative_targets`` of Step 1's other
     minima (lowest L_p first); returns the tightest intersection-free timestep of them all, and the
     other targets' ones (tightest first) in ``info["alternatives"]``."""
-    targets = [pose1, *alternatives[: cfg.alternative_targets]]
-    solves = [
-        _solve_toward(problem, target, cfg, progress)
-        for target in tqdm(targets, desc="step2 Step-1 minima", disable=not progress or len(targets) == 1, leave=False)
-    ]
-    order = np.argsort([score for _, score, _ in solves], kind="stable")
-    chosen = int(order[0])
+    others = list(alternatives[: cfg.alternative_targets])
+    solves = {0: _solve_toward(problem, pose1, cfg, progress)}  # target index -> (pose, L_p, info)
+    for k, target in enumerate(tqdm(others, desc="step2 other Step-1 minima", disable=not progress, leave=False), 1):
+        try:
+            solves[k] = _solve_toward(problem, target, cfg, progress=False)
+        except RuntimeError as error:  # a minimum too deep in the base to find free start poses around
+            log.warning("step2: Step-1 minimum %d of %d dropped: %s", k, len(others), error)
+    order = sorted(solves, key=lambda k: solves[k][1])
+    chosen = order[0]
     pose, score, info = solves[chosen]
     ranked = info.pop("ranked_proximity")
-    if len(targets) > 1:  # the other targets' results are intersection-free starts for Step 3 too
-        info.update(targets=len(targets), chosen_target=chosen, target_proximity=[s for _, s, _ in solves],
+    if others:  # the other targets' results are intersection-free starts for Step 3 too
+        info.update(targets=1 + len(others), chosen_target=chosen,
+                    target_proximity=[solves[k][1] if k in solves else None for k in range(1 + len(others))],
                     alternatives=[solves[k][0].to_dict() for k in order[1:]])
-    log.info("step2: target %d of %d, trajectory %d timestep %d/%d, L_p %.4g", chosen, len(targets),
+    log.info("step2: target %d of %d, trajectory %d timestep %d/%d, L_p %.4g", chosen, 1 + len(others),
              info["chosen_trajectory"], info["chosen_timestep"], cfg.timesteps - 1, score)
     return StageResult(pose, {"ranked_proximity": ranked}, info)
