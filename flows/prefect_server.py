@@ -19,6 +19,9 @@ not started when no flow will run in this process: Hydra's ``--help``/``--cfg``/
 The listening socket is bound here and handed to uvicorn (``--fd``), so no other process can
 take the port between choosing it and the server binding it.
 
+On Linux the server also gets SIGTERM when the process that started it dies, even by SIGKILL or
+an unhandled SIGTERM (no atexit), so an interrupted run leaves no server behind.
+
 The server's own output goes to a temporary log file, deleted when it stops. The console then
 does not show the CancelledError tracebacks Prefect's services print on every shutdown. When the
 server fails to start, or exits by itself, a warning quotes the end of that log and the file is kept.
@@ -45,8 +48,25 @@ LOG_TAIL_CHARS = 2000  # how much of the server log a failure quotes
 POLL_TIMEOUT_SECONDS = 1.0  # one health request (the socket accepts before the app is up)
 LISTEN_BACKLOG = 128
 NO_RUN_FLAGS = ("--help", "-h", "--hydra-help", "--cfg", "-c", "--info", "-i", "--shell-completion", "-sc")
+PR_SET_PDEATHSIG = 1  # prctl(2) option: the signal a child gets when its parent dies (Linux)
 
 _server: "EarlyServer | None" = None
+
+
+def _die_with_parent(parent: int):
+    """A ``preexec_fn``: on Linux, SIGTERM the server when ``parent`` dies; elsewhere nothing (atexit only)."""
+    if not sys.platform.startswith("linux"):
+        return None
+
+    def arm() -> None:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:  # the parent died before the signal was armed
+            os._exit(1)
+
+    return arm
 
 
 class EarlyServer:
@@ -72,6 +92,7 @@ class EarlyServer:
             stdout=self.log_file,
             stderr=subprocess.STDOUT,
             pass_fds=(listener.fileno(),),
+            preexec_fn=_die_with_parent(os.getpid()),  # called before any thread starts (first statement)
         )  # fmt: skip
         listener.close()  # the server holds its own copy
         atexit.register(self.stop)

@@ -97,3 +97,35 @@ def test_a_server_that_dies_mid_run_keeps_its_log(monkeypatch, tmp_path, caplog)
     assert kept.is_file() and any("exited by itself" in r.getMessage() and str(kept) in r.getMessage()
                                   for r in caplog.records if r.name == "meshon.flows")
     kept.unlink()
+
+
+def test_the_server_dies_with_the_process_that_started_it(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "from flows import prefect_server; prefect_server.start_early([]); "
+        "print(prefect_server._server.process.pid, flush=True); import time; time.sleep(600)"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
+    env["PREFECT_HOME"] = str(tmp_path / "home")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True, env=env,
+                              cwd=Path(__file__).resolve().parent.parent)
+    server = int(parent.stdout.readline())
+    os.kill(server, 0)  # running
+    parent.send_signal(signal.SIGKILL)  # no atexit, no cleanup of its own
+    parent.wait()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            os.kill(server, 0)
+        except ProcessLookupError:
+            return  # gone (reaped by init)
+        if Path(f"/proc/{server}/stat").read_text().split()[2] == "Z":
+            return  # exited; a zombie until init reaps it
+        time.sleep(0.2)
+    os.kill(server, signal.SIGKILL)
+    raise AssertionError("the early server outlived the process that started it")
