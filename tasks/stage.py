@@ -130,6 +130,18 @@ def run_stage(
     return record
 
 
+def upstream_alternatives(upstream: dict | None, from_stage: str) -> list:
+    """The upstream stage's other candidate poses (``info["alternatives"]``), only when it is ``from_stage``.
+
+    A stage that follows another one (the benchmark's leave-one-out rows) gets none.
+    """
+    from meshon.rigid.pose import Pose
+
+    if upstream is None or upstream["stage"] != from_stage:
+        return []
+    return [Pose.from_dict(p) for p in upstream["info"].get("alternatives", [])]
+
+
 def record_is_complete(record: dict) -> bool:
     """A cached record is usable only while its artifact folder is still there."""
     return (Path(record["dir"]) / RECORD).is_file()
