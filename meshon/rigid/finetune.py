@@ -111,10 +111,11 @@ def rigid_finetune(
     """Run Step 3 from ``pose`` and from up to ``cfg.alternative_starts`` intersection-free
     ``alternatives``; returns the run that ends tightest (lowest L_p)."""
     result = _finetune_one(problem, pose, cfg, progress)
-    if not alternatives[: cfg.alternative_starts]:
+    candidates = alternatives[: cfg.alternative_starts]
+    if not candidates:
         return result
-    test = IntersectionTest(problem)  # Step 2's alternatives are free; Step 1's (Step 2 left out) are not
-    others = [p for p in alternatives[: cfg.alternative_starts] if not test.intersects(p)]
+    test = IntersectionTest(problem)  # Step 2's alternatives are free; anything else may not be
+    others = [p for p in candidates if not test.intersects(p)]
     if not others:
         return result
     results = [result, *(_finetune_one(problem, p, cfg, progress) for p in others)]

@@ -56,15 +56,13 @@ def make_optimizer(params: PoseParameters, lr_rotation: float, lr_translation: f
     )
 
 
-def _descend(
-    pose: Pose, cfg: Step1Config, distances: RigidDistances, progress: bool, desc: str = "step1 tight fit"
-) -> tuple[Pose, float, list[float]]:
+def _descend(pose: Pose, cfg: Step1Config, distances: RigidDistances, progress: bool) -> tuple[Pose, float, list[float]]:
     """Adam on L_p from ``pose``: (the pose with the lowest L_p seen, that L_p, L_p per iteration)."""
     params = PoseParameters(pose)
     optimizer = make_optimizer(params, cfg.lr_rotation, cfg.lr_translation, cfg.lr_scale)
     losses: list[float] = []
     best = (float("inf"), pose)
-    for _ in tqdm(range(cfg.iterations), desc=desc, disable=not progress, leave=False):
+    for _ in tqdm(range(cfg.iterations), desc="step1 tight fit", disable=not progress, leave=False):
         optimizer.zero_grad()
         loss = proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)
         loss.backward()
