@@ -34,30 +34,32 @@ system-deps:  ## install (as root) or demand the Debian packages Open3D needs
 demo: $(STAMP)  ## fit the MakeHuman fedora on the MakeHuman head; outputs in outputs/demo
 	$(BIN)/python -m flows.compose example=hat_head_makehuman output_dir=outputs/demo
 
-test: $(STAMP)  ## the test suite (CPU, under 10 minutes)
+test: $(STAMP) lint  ## lint, import layers, type check, then the test suite (CPU, under 10 minutes)
 	$(BIN)/python -m pytest -q
 
 benchmark: $(STAMP)  ## every built-in example x every method (ours, ablation, 4 baselines): tables + report in outputs/benchmark/
 	$(BIN)/python -m flows.benchmark dataset=demo
 
-lint: $(STAMP)
+lint: $(STAMP)  ## ruff, the import-layer contracts (pyproject.toml) and mypy on meshon/
 	$(BIN)/ruff check meshon tasks flows evaluation tests benchmarks data/scripts
+	$(BIN)/lint-imports
+	$(BIN)/mypy
 
 check-examples: $(STAMP)  ## run every built-in example and check it independently (ipctk, libigl)
-	$(BIN)/python -m evaluation.check_examples
+	$(BIN)/python -m benchmarks.check_examples
 
 check-scenarios: $(STAMP)  ## hard cases built in code (snug ring, self-intersecting base, open sheet, mm, 428k faces)
-	$(BIN)/python -m evaluation.scenarios
+	$(BIN)/python -m benchmarks.scenarios
 
 bench: $(STAMP)  ## speed benchmark of initialization + Steps 1-3 (results in docs/benchmarks/)
-	$(BIN)/python benchmarks/rigid_pipeline.py
+	$(BIN)/python -m benchmarks.rigid_pipeline
 
 bench-distance: $(STAMP)  ## distance-engine scaling, 10k-2M base faces, vs brute force and the paper's BVH (~10 min)
 	$(BIN)/pip install --quiet -c $(VENV)/constraints.txt -e ".[bench]"
-	$(BIN)/python benchmarks/distance_scaling.py
+	$(BIN)/python -m benchmarks.distance_scaling
 
 bench-step4: $(STAMP)  ## 500 Step-4 iterations, 8646-vertex accessory on a 107k-face base
-	$(BIN)/python benchmarks/step4_elastic.py
+	$(BIN)/python -m benchmarks.step4_elastic
 
 clean:
 	rm -rf outputs multirun .meshon_store

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from meshon.rigid.pose import PoseParameters
+from meshon.rigid.parameters import PoseParameters
 
 
 def _ericson_vw(
@@ -264,7 +264,7 @@ class BaselineDistances:
 
     def proximity_terms(self, params: PoseParameters) -> tuple[torch.Tensor, torch.Tensor]:
         """(Na,) squared distances of posed accessory vertices to the region and (Nr,) of region vertices to it."""
-        x = params.apply(self.acc_local_t)  # (Na, 3) base frame, differentiable
+        x = params.transform(self.acc_local_t)  # (Na, 3) base frame, differentiable
         with torch.no_grad():
             pose = params.pose()
             face = self._search("region", x.float(), self.region_tris_t, self.threshold)  # (Na,)
@@ -278,6 +278,6 @@ class BaselineDistances:
             rfound = rface >= 0
             tris = self.acc_tris_t[rface[rfound]]
             nearest_local = (closest_barycentric(local[rfound], tris)[..., None] * tris).sum(1)  # (k, 3)
-        diff = self.region_points_t[rfound] - params.apply(nearest_local)
+        diff = self.region_points_t[rfound] - params.transform(nearest_local)
         region_sq = self._fill(len(self.region_points_t), rfound, (diff**2).sum(-1))
         return acc_sq, region_sq

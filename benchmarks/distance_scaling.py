@@ -1,6 +1,6 @@
 """Scaling of one two-sided masked distance evaluation (L_p and its gradient) with the base size.
 
-    python benchmarks/distance_scaling.py [--sizes 10k,50k,100k,250k,500k,1M,2M] [--methods brute,bvh,ours]
+    python -m benchmarks.distance_scaling [--sizes 10k,50k,100k,250k,500k,1M,2M] [--methods brute,bvh,ours]
         [--repeat 5] [--memory-limit-gb 16] [--output docs/benchmarks/distance_scaling.json]
 
 The paper's supplementary BVH figure: an accessory of 8646 vertices (a torus headband, 17292
@@ -39,18 +39,18 @@ import open3d as o3d
 import torch
 import trimesh
 
+from benchmarks.common import REPO, load_config
+from benchmarks.distance_baselines import BaselineDistances
+from meshon.core.frames import Frames
+from meshon.core.mesh import TriangleMesh
+from meshon.core.problem import RegionConfig
 from meshon.geometry.bvh import TriangleBVH
-from meshon.io.example import Example
-from meshon.io.mesh import TriangleMesh, load_mesh
+from meshon.geometry.normalize import build_problem
+from meshon.io.mesh import load_mesh
 from meshon.losses.proximity import proximity_loss
-from meshon.problem import Frames, build_problem
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.pose import PoseParameters
+from meshon.rigid.parameters import PoseParameters
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from distance_baselines import BaselineDistances  # noqa: E402
-
-REPO = Path(__file__).resolve().parent.parent
 BODY = REPO / "data" / "meshes" / "base_body_makehuman.obj"
 METHODS = {"brute": "(a) brute force, torch", "bvh": "(b) tensorized BVH, torch",
            "bvh_compiled": "(b') BVH, torch.compile'd leaves", "ours": "(c) ours"}
@@ -188,14 +188,14 @@ Distances = RigidDistances | BaselineDistances
 
 def make_distances(method: str, data: dict) -> tuple[Distances, PoseParameters, dict]:
     """The distance object of ``method``, the pose parameters placing the accessory as in ``data``, and sizes."""
-    example = Example(None, TriangleMesh(data["vertices"], data["faces"]),
-                      TriangleMesh(data["acc_vertices"], data["acc_faces"]), data["region"])
+    base, acc, region = (TriangleMesh(data["vertices"], data["faces"]), TriangleMesh(data["acc_vertices"], data["acc_faces"]),
+                         data["region"])
     if method == "ours":
-        problem = build_problem(example)
+        paper_region = load_config(["region.points_per_accessory_vertex=0"])["region"]  # the paper's L_p: vertices only
+        problem = build_problem(base, acc, region, RegionConfig(**paper_region))
         distances = RigidDistances.build(problem, None, 0, THRESHOLD)
         frames, n_region = problem.frames, len(problem.region_vertex_ids)
     else:  # the normalization of build_problem, without its BVHs
-        base, acc, region = example.base, example.accessory, example.region_faces
         region_ids = np.unique(base.faces[region])
         points = base.vertices[region_ids]
         frames = Frames(points.mean(axis=0), float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))),
@@ -206,9 +206,9 @@ def make_distances(method: str, data: dict) -> tuple[Distances, PoseParameters, 
                                       acc_v[acc.faces], THRESHOLD, LEAF_SIZE)
         n_region = len(region_ids)
     params = PoseParameters(frames.matrix_to_pose(np.eye(4)))  # the accessory where the file has it
-    sizes = {"base_vertices": len(example.base.vertices), "base_faces": len(example.base.faces),
-             "region_faces": len(example.region_faces), "region_vertices": n_region,
-             "accessory_vertices": len(example.accessory.vertices), "accessory_faces": len(example.accessory.faces)}
+    sizes = {"base_vertices": len(base.vertices), "base_faces": len(base.faces),
+             "region_faces": len(region), "region_vertices": n_region,
+             "accessory_vertices": len(acc.vertices), "accessory_faces": len(acc.faces)}
     return distances, params, sizes
 
 
@@ -249,8 +249,8 @@ def ours_breakdown(distances: RigidDistances, params: PoseParameters) -> dict:
     spent["backward_ms"] = 1e3 * (time.perf_counter() - tic)
     spent["forward_rest_ms"] = forward - spent["embree_region_ms"] - spent["embree_accessory_ms"]
     del problem.region_bvh.closest, problem.accessory_bvh.closest
-    x = params.apply(distances.acc_local_t).detach().numpy()
-    spent["searched_accessory_vertices"] = len(distances._acc_candidates(x))
+    x = params.transform(distances.acc_local_t).detach().numpy()
+    spent["searched_accessory_vertices"] = len(distances.region.candidates(x, distances.threshold))
     spent["searched_region_vertices"] = len(distances._region_candidates(params.pose()))
     return spent
 
@@ -354,7 +354,7 @@ def launch(case: dict, timeout_s: float) -> dict:
     """
     wall, busy, child = time.perf_counter(), cpu_busy_s(), children_cpu_s()
     with tempfile.NamedTemporaryFile("r", suffix=".json") as out:
-        cmd = [sys.executable, __file__, "--worker", json.dumps(case), "--worker-output", out.name]
+        cmd = [sys.executable, "-m", "benchmarks.distance_scaling", "--worker", json.dumps(case), "--worker-output", out.name]
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
             text = Path(out.name).read_text()
@@ -573,7 +573,7 @@ def main() -> None:
         print(f"{row['target_faces']:>9,} faces {row['method']} vs {row['reference']}: loss rel diff "
               f"{row['loss_rel_diff']:.2e}, grad rel diff {row['grad_rel_diff']:.2e}{'' if row['agree'] else '  DISAGREE'}")
     output = {
-        "command": "python benchmarks/distance_scaling.py " + " ".join(sys.argv[1:]),
+        "command": "python -m benchmarks.distance_scaling " + " ".join(sys.argv[1:]),
         "settings": {"threshold_l": THRESHOLD, "leaf_size": LEAF_SIZE, "region_fraction": REGION_FRACTION,
                      "repeat": args.repeat, "time_budget_s": args.time_budget, "threads": args.threads,
                      "memory_limit_gb": args.memory_limit_gb, "wait_idle_s": args.wait_idle,

@@ -1,6 +1,6 @@
 """Speed of initialization + Steps 1-3 on an 8646-vertex accessory and a 107k-face base.
 
-    python benchmarks/rigid_pipeline.py [--repeat 1] [--output docs/benchmarks/rigid_pipeline.json]
+    python -m benchmarks.rigid_pipeline [--repeat 1] [--output docs/benchmarks/rigid_pipeline.json]
 
 The base is the shipped MakeHuman body subdivided once (midpoint, 26756 -> 107024 faces); the
 accessory a torus headband of 131 x 66 = 8646 vertices (17292 faces, the size of the paper's
@@ -16,15 +16,10 @@ from pathlib import Path
 import numpy as np
 import trimesh
 import yaml
-from report import write_report
 
-from evaluation.common import load_config
-from meshon.io.example import load_example
+from benchmarks.common import REPO, load_config, load_problem, run_stages
+from benchmarks.report import write_report
 from meshon.metrics import pose_metrics
-from meshon.problem import build_problem
-from meshon.rigid.pipeline import fit_rigid
-
-REPO = Path(__file__).resolve().parent.parent
 
 
 def make_example(folder: Path) -> None:
@@ -45,12 +40,11 @@ def make_example(folder: Path) -> None:
 def run_once(folder: Path, cfg: dict) -> dict:
     timings = {}
     tic = time.perf_counter()
-    example = load_example(folder)
-    problem = build_problem(example, **cfg["region"])
+    _, problem = load_problem(folder, cfg)
     timings["load_and_build"] = time.perf_counter() - tic
-    results = fit_rigid(problem, cfg)
-    timings.update({name: seconds for name, (_, seconds) in results.items()})
-    pose = results["step3"][0].pose
+    runs = run_stages(problem, cfg)
+    timings.update({name: run.seconds for name, run in runs.items()})
+    pose = runs["step3"].pose
     timings["total"] = sum(timings.values())
     metrics = pose_metrics(problem, pose)
     sizes = {"accessory_vertices": len(problem.accessory_vertices), "accessory_faces": len(problem.accessory_faces),

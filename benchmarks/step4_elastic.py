@@ -1,6 +1,6 @@
 """Speed of Step 4 (elastic deformation) on an 8646-vertex accessory and a 107k-face base.
 
-    python benchmarks/step4_elastic.py [--iterations 500] [--output docs/benchmarks/step4_elastic.json] [overrides ...]
+    python -m benchmarks.step4_elastic [--iterations 500] [--output docs/benchmarks/step4_elastic.json] [overrides ...]
 
 Same example as benchmarks/rigid_pipeline.py (torus headband of 8646 vertices / 17292 faces on
 the MakeHuman body subdivided to 107k faces). The rigid stages run first (not timed here), then
@@ -9,21 +9,22 @@ Step 4 for ``--iterations`` iterations without SDS, with the default config and 
 """
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
 
-from report import write_report
-from rigid_pipeline import REPO, make_example
-
-from evaluation.common import load_config
-from meshon.deform.elastic import Step4Config, elastic_deform
-from meshon.deform.materials import Material
-from meshon.io.example import load_example
+from benchmarks.common import REPO, load_config, load_problem, run_stages
+from benchmarks.report import write_report
+from benchmarks.rigid_pipeline import make_example
+from meshon.core.pose import Pose
+from meshon.core.stage import StageStart
+from meshon.deform.config import Step4Config
+from meshon.deform.elastic import elastic_deform
+from meshon.geometry.normalize import deformed_problem
 from meshon.metrics import pose_metrics
-from meshon.problem import build_problem, deformed_problem
-from meshon.rigid.pipeline import fit_rigid
-from meshon.rigid.pose import Pose
+
+SOFT = {"E": 1000.0, "nu": 0.3}  # the paper's softest material (E clamped at 1000)
 
 
 def main() -> None:
@@ -35,11 +36,12 @@ def main() -> None:
     cfg = load_config(args.overrides)
     with tempfile.TemporaryDirectory() as tmp:
         make_example(Path(tmp))
-        problem = build_problem(load_example(Path(tmp)), **cfg["region"])
-    pose = fit_rigid(problem, cfg)["step3"][0].pose
+        _, problem = load_problem(Path(tmp), cfg)
+    problem = dataclasses.replace(problem, accessory_material=SOFT)
+    pose = run_stages(problem, cfg)["step3"].pose
     config = Step4Config(**{**cfg["step4"], "iterations": args.iterations})
     tic = time.perf_counter()
-    result = elastic_deform(problem, pose, Material(1000.0, 0.3, "benchmark"), config, progress=False)
+    result = elastic_deform(problem, StageStart(pose), config)
     seconds = time.perf_counter() - tic
     before = pose_metrics(problem, pose)
     after = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())
@@ -51,9 +53,9 @@ def main() -> None:
                   "base_faces": len(problem.base_faces), "region_faces": len(problem.region_faces)},
         "intersection_free": after["intersection_free"],
         "region_gap_median": {"step3": before["region_gap_median"], "step4": after["region_gap_median"]},
-        "strain_max": result.info["strain_max"],
-        "strain_mean": result.info["strain_mean"],
-        "rejected_steps": result.info["rejected_steps"],
+        "strain_max": result.metrics["strain_max"],
+        "strain_mean": result.metrics["strain_mean"],
+        "rejected_steps": result.metrics["rejected_steps"],
         "overrides": args.overrides,
     }
     write_report(args.output, report)

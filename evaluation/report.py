@@ -10,14 +10,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from evaluation.tables import LABELS, paper_tables
+from evaluation.names import LABELS, SUMMARY, method_label
+from evaluation.tables import paper_tables
 from meshon.io.atomic import write_text
 
 PLOTS = (("intersecting_faces", "intersecting faces"), ("max_penetration", "max penetration / base diagonal"),
          ("region_gap_median", "region gap median / base diagonal"), ("clip_score", "CLIP score (best view)"),
          ("clip_iqa", "CLIP-IQA (best view)"), ("vqa_score", "VQAScore (best view)"), ("seconds", "seconds"))
-SUMMARY = ("intersection_free", "intersecting_faces", "max_penetration", "region_gap_median", "region_within_1pct",
-           "clip_score", "clip_iqa", "vqa_score", "seconds")
 
 
 def _plot(table: pd.DataFrame, column: str, label: str, path: Path) -> bool:
@@ -37,7 +36,7 @@ def _plot(table: pd.DataFrame, column: str, label: str, path: Path) -> bool:
     for i, m in enumerate(methods):
         ys = values.loc[values["method"] == m, "v"]
         ax.plot([i] * len(ys), ys, "k.", ms=4)
-    ax.set_xticks(range(len(methods)), [LABELS[m] for m in methods], rotation=30, ha="right")
+    ax.set_xticks(range(len(methods)), [method_label(m) for m in methods], rotation=30, ha="right")
     ax.set_ylabel(label)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -77,8 +76,7 @@ def write_report(table: pd.DataFrame, out: Path, cfg: dict) -> Path:
                 shutil.copyfile(src, dst)
                 cells.append(f"<td><img src='{dst.relative_to(out).as_posix()}' width='200'></td>")
             facts = "<br>".join(f"{k}: {_cell(row.get(k))}" for k in SUMMARY if k in row)
-            label = LABELS.get(row["method"], row["method"])
-            parts.append(f"<tr><th>{html.escape(label)}<br><small>{html.escape(str(row['status']))}</small></th>"
+            parts.append(f"<tr><th>{html.escape(method_label(row['method']))}<br><small>{html.escape(str(row['status']))}</small></th>"
                          f"{''.join(cells)}<td style='text-align:left'>{facts}</td></tr>")
         parts.append("</table>")
     parts.append("</body></html>")

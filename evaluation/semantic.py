@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from evaluation.names import SCORES
+
 # Reporting conventions, not tunables: torchmetrics' CLIPScore is 100 * cosine and the paper reports the cosine;
 # the VQAScore paper reports the probability in percent.
 TORCHMETRICS_CLIP_SCALE = 100.0
@@ -37,7 +39,6 @@ _WEIGHT_FILES = (
     "pytorch_model.bin",
     "pytorch_model.bin.index.json",
 )
-_METRICS = ("clip_score", "clip_iqa", "vqa_score")
 
 
 class WeightsMissing(RuntimeError):
@@ -253,7 +254,7 @@ def semantic_scores(images: list[np.ndarray], text: str, cfg: dict) -> dict:
         "vqa_score": (vqa_ref, lambda ref: vqa_scores(views, text, ref, device, vqa_cfg)),
     }
     result: dict[str, Any] = {"notes": {}}
-    for name in _METRICS:
+    for name in SCORES:
         ref, run = runs[name]
         per_view: list[float] | None = None
         if not ref:

@@ -10,14 +10,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from evaluation.names import ABLATION, BASELINES, method_label
 from meshon.io.atomic import write_text
 
-LABELS = {
-    "ours": "Ours", "init": "Init", "step1": "Step 1", "step2": "Step 2", "step3": "Step 3", "step4": "Step 4",
-    "best_icp": "Best ICP", "best_fgr": "Best FGR", "ransac_icp": "RANSAC+ICP", "ransac_fgr": "RANSAC+FGR",
-}
-BASELINE_COLUMNS = ("best_icp", "best_fgr", "ransac_icp", "ransac_fgr", "ours")
-ABLATION_COLUMNS = ("init", "step1", "step2", "step3", "step4", "ours")
+BASELINE_COLUMNS = (*BASELINES, "ours")
+ABLATION_COLUMNS = (*ABLATION, "ours")
 # (column, row label, higher is better)
 SEMANTIC_ROWS = (("clip_score", "CLIP (↑)", True), ("clip_iqa", "CLIP-IQA (↑)", True), ("vqa_score", "VQA (↑)", True))
 PENETRATION_ROWS = (("intersecting_faces", "Intersecting faces (↓)", False),
@@ -48,7 +45,7 @@ def _metric_table(table: pd.DataFrame, methods: tuple[str, ...], metrics: tuple)
     methods = tuple(m for m in methods if m in set(table["method"]))
     ok = table[table["status"] == "ok"]
     rows, notes, failures = [], set(), set()
-    for column, label, higher in metrics:
+    for column, title, higher in metrics:
         if column not in ok:
             continue
         means = {m: pd.to_numeric(ok.loc[ok["method"] == m, column], errors="coerce").mean() for m in methods}
@@ -66,11 +63,11 @@ def _metric_table(table: pd.DataFrame, methods: tuple[str, ...], metrics: tuple)
             elif best is not None and len(finite) > 1 and means[m] == best:
                 text = f"**{text}**"
             cells.append(text)
-        rows.append([label, *cells])
+        rows.append([title, *cells])
     # the means of a method cover only its completed examples: say how many
     counts = [int((ok["method"] == m).sum()) for m in methods]
     rows.append(["Examples (n)", *counts])
-    return markdown(["Metric", *(LABELS[m] for m in methods)], rows), notes, failures
+    return markdown(["Metric", *(method_label(m) for m in methods)], rows), notes, failures
 
 
 def _notes_for(table: pd.DataFrame, method: str, column: str) -> set[str]:

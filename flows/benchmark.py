@@ -13,14 +13,14 @@ paper's tables), report.html (+ renders/, plots/), examples/<example>/<method>/ 
 output contract for the methods in ``export``).
 """
 
-# The early server starts before the heavy imports below.
+# The entry point prepares Prefect's runtime before the heavy imports below.
 # ruff: noqa: E402
-from flows.prefect_server import server_settings, start_early
+import sys
 
-if __name__ == "__main__":
-    start_early()  # Prefect's temporary server boots while torch, trimesh and Hydra import
+from flows.runtime import EarlyServer, prepare_runtime
 
-import json
+EARLY_SERVER: EarlyServer | None = prepare_runtime(sys.argv[1:]) if __name__ == "__main__" else None
+
 import logging
 import time
 from pathlib import Path
@@ -28,17 +28,22 @@ from typing import Any
 
 import hydra
 import yaml
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from prefect import flow
 from prefect.settings import PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
 from tqdm import tqdm
 
-from flows.compose import EXAMPLES, REPO, STAGES, check_output_dir
+from evaluation.names import BASELINES, SCORES
+from flows.compose import EXAMPLES, REPO, check_output_dir
+from flows.config import register_configs, to_plain
+from flows.plan import PlannedStage, ablation_plan, example_entry
 from flows.runners import make_task_runner
-from meshon.errors import InputError
+from flows.runtime import server_settings
+from meshon.core.certificate import POSE_METRICS
+from meshon.core.errors import InputError
 from meshon.io.atomic import write_json
 from meshon.io.example import read_example_spec
-from tasks.baseline import baseline_registration
+from tasks.baseline import baseline_task
 from tasks.evaluate import evaluate_result, evaluation_is_complete, prompt_text
 from tasks.export import export_outputs
 from tasks.stage import record_is_complete
@@ -46,9 +51,6 @@ from tasks.stage import record_is_complete
 log = logging.getLogger("meshon.flows")
 
 DATASETS = REPO / "data" / "datasets"
-ABLATION = ("init", "step1", "step2", "step3", "step4")
-BASELINES = ("best_icp", "best_fgr", "ransac_icp", "ransac_fgr")
-METHODS = ("ours", *ABLATION, *BASELINES)
 
 
 def read_dataset(name: str | None, dataset_file: str | None) -> list[Path]:
@@ -72,24 +74,6 @@ def read_dataset(name: str | None, dataset_file: str | None) -> list[Path]:
             raise InputError(f"{path}: example {entry!r} is neither a built-in example nor a folder with example.yaml")
         folders.append(folder)
     return folders
-
-
-def stage_plan(method: str, cfg: dict) -> list[tuple[str, Any, dict]]:
-    """(config section, task, stage config) of the pipeline that produces ``method``."""
-    full = [(section, stage_task, cfg[section]) for section, stage_task in STAGES]
-    if method == "ours":
-        return full
-    k = ABLATION.index(method)
-    if cfg["ablation"] == "cumulative":
-        return full[: k + 1]
-    if cfg["ablation"] != "leave_one_out":
-        raise ValueError(f"ablation must be 'leave_one_out' or 'cumulative', got {cfg['ablation']!r}")
-    if method == "init":
-        section, init_task, init_cfg = full[0]
-        return [(section, init_task, {**init_cfg, **cfg["ablation_init"]}), *full[1:]]
-    # the stages after the skipped one may start intersecting (no Step 2): they report their start as it is
-    later = [(s, t, {**c, "on_intersecting_start": "skip"} if "on_intersecting_start" in c else c) for s, t, c in full[k + 1 :]]
-    return full[:k] + later
 
 
 class Runs:
@@ -134,27 +118,23 @@ def _reason(state: Any) -> str:
     return " ".join(text.split()).replace("|", "/")
 
 
-def _chain_keys(name: str, plan: list[tuple[str, Any, dict]]) -> list[tuple]:
-    return [(name, *((s, json.dumps(c, sort_keys=True)) for s, _, c in plan[: i + 1])) for i in range(len(plan))]
+def _chain_keys(name: str, plan: list[PlannedStage]) -> list[tuple]:
+    """One key per stage of the chain: the example and every planned stage up to it (shared prefixes run once)."""
+    return [(name, *(p.key() for p in plan[: i + 1])) for i in range(len(plan))]
 
 
 def _row(example: str, method: str, records: list[dict], cached: bool, error: str | None) -> dict:
     row: dict[str, Any] = {"example": example, "method": method, "status": "ok" if error is None else f"failed: {error}"}
     final = records[-1] if error is None else None
-    metric_keys = ("intersection_free", "intersecting_faces", "max_penetration", "min_distance", "region_gap_median",
-                   "region_gap_p90", "region_within_1pct", "accessory_gap_p10", "base_self_intersecting")
-    for key in metric_keys:
+    for key in POSE_METRICS:
         row[key] = final["metrics"].get(key) if final else None
     row["seconds"] = sum(r["seconds"] for r in records) if final else None
     for record in records:
         row[f"seconds_{record['stage']}"] = record["seconds"]
-    row["note"] = "; ".join(f"{r['stage']} not run: {r['info']['skipped']}" for r in records if r["info"].get("skipped"))
+    row["note"] = "; ".join(f"{r['stage']} not run: {r['skipped']}" for r in records if r.get("skipped"))
     row["cached"] = cached
     row["result_dir"] = final["dir"] if final else None
     return row
-
-
-SCORES = ("clip_score", "clip_iqa", "vqa_score")
 
 
 def _add_scores(row: dict, evaluation: dict | None, error: str | None) -> None:
@@ -178,11 +158,7 @@ def _examples(example_dirs: list[str], cfg: dict) -> dict[str, dict]:
         name, k = Path(folder).name, 1
         while name in examples:  # the same folder name twice: hat, hat_1, hat_2, ...
             name, k = f"{Path(folder).name}_{k}", k + 1
-        examples[name] = {
-            "spec": spec,
-            "example": {"dir": str(spec.root), "fingerprint": spec.fingerprint(),
-                        "region": cfg["region"]},
-        }
+        examples[name] = {"spec": spec, "example": example_entry(spec, cfg["region"])}
     return examples
 
 
@@ -194,13 +170,14 @@ def _submit_methods(examples: dict[str, dict], cfg: dict) -> tuple[Runs, dict[tu
         for method in cfg["methods"]:
             if method in BASELINES:
                 key = (name, method)
-                runs.submit(key, baseline_registration.with_options(name=method), item["example"], None,
-                            {**cfg["baseline"], "method": method}, store, progress)
+                runs.submit(key, baseline_task(method), item["example"], None, {**cfg["baseline"], "method": method},
+                            store, "raise", progress)
                 plans[name, method] = [key]
                 continue
-            plan, upstream = stage_plan(method, cfg), None
-            for key, (_, stage_task, stage_cfg) in zip(_chain_keys(name, plan), plan, strict=True):
-                upstream = runs.submit(key, stage_task, item["example"], upstream, stage_cfg, store, progress)
+            plan, upstream = ablation_plan(method, cfg), None
+            for key, stage in zip(_chain_keys(name, plan), plan, strict=True):
+                upstream = runs.submit(key, stage.task.task, item["example"], upstream, stage.cfg, store,
+                                       stage.on_intersecting_start, progress)
             plans[name, method] = _chain_keys(name, plan)
     return runs, plans
 
@@ -231,9 +208,10 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
     from evaluation.tables import write_tables
 
     tic, out = time.perf_counter(), Path(output_dir)
-    unknown = sorted(set(cfg["methods"]) - set(METHODS))
+    methods = ("ours", *cfg["pipeline"], *BASELINES)
+    unknown = sorted(set(cfg["methods"]) - set(methods))
     if unknown:
-        raise ValueError(f"unknown methods {unknown}; choose from {list(METHODS)}")
+        raise ValueError(f"unknown methods {unknown}; choose from {list(methods)}")
     examples = _examples(example_dirs, cfg)
 
     # 1. every stage chain and baseline (shared chain prefixes run once)
@@ -283,12 +261,12 @@ def write_results(rows: list[dict], out: Path) -> Any:
     return table
 
 
-def run_benchmark(example_dirs: list[Path], cfg: dict, output_dir: Path) -> list[dict]:
+def run_benchmark(example_dirs: list[Path], cfg: dict, output_dir: Path, server: EarlyServer | None = None) -> list[dict]:
     """Run the flow with the configured task runner; Prefect's cache records under ``cfg['store_dir']``."""
     check_output_dir(output_dir)
     store = Path(cfg["store_dir"]).resolve()
     configured = benchmark.with_options(task_runner=make_task_runner(cfg["task_runner"]))
-    settings = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings()}
+    settings: dict[Any, str] = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings(server)}
     with temporary_settings(updates=settings):
         return configured([str(d) for d in example_dirs], {**cfg, "store_dir": str(store)}, str(output_dir.resolve()))
 
@@ -299,9 +277,9 @@ def main(cfg: DictConfig) -> None:
 
     example_dirs = read_dataset(cfg.dataset, cfg.dataset_file)
     output_dir = Path(cfg.output_dir or HydraConfig.get().runtime.output_dir)
-    plain = OmegaConf.to_container(cfg, resolve=True)
-    run_benchmark(example_dirs, plain, output_dir)
+    run_benchmark(example_dirs, to_plain(cfg), output_dir, EARLY_SERVER)
 
 
 if __name__ == "__main__":
+    register_configs()
     main()

@@ -19,13 +19,12 @@ import pandas as pd
 import yaml
 from hydra.experimental.callback import Callback
 
+from evaluation.names import SUMMARY
 from evaluation.tables import markdown
 from meshon.io.atomic import atomic_write, write_text
 
 log = logging.getLogger("meshon.flows")
 
-SUMMARY = ("intersecting_faces", "max_penetration", "region_gap_median", "region_gap_p90", "region_within_1pct",
-           "clip_score", "clip_iqa", "vqa_score", "seconds")
 
 
 def _value(text: str) -> Any:

@@ -1,10 +1,11 @@
-"""Metrics of a fitted pose, relative to the base bounding-box diagonal."""
+"""Metrics of a fitted pose, relative to the base bounding-box diagonal: the certificate and the tightness figures."""
 
 import numpy as np
 
+from meshon.core.certificate import LENGTH_UNIT
+from meshon.core.pose import Pose
+from meshon.core.problem import CompositionProblem
 from meshon.geometry.intersection import IntersectionTest
-from meshon.problem import CompositionProblem
-from meshon.rigid.pose import Pose
 
 CLOSE = 0.01  # "close" region vertex: within 1% of the base diagonal (the region_within_1pct metric)
 
@@ -27,5 +28,5 @@ def pose_metrics(problem: CompositionProblem, pose: Pose, test: IntersectionTest
         "region_gap_p90": float(np.percentile(gaps, 90)),
         "region_within_1pct": float(np.mean(gaps <= CLOSE)),  # share of region vertices this close
         "accessory_gap_p10": float(np.percentile(acc_gaps, 10)),
-        "length_unit": "base bounding-box diagonal",
+        "length_unit": LENGTH_UNIT,
     }

@@ -14,6 +14,7 @@ from typing import Any
 
 from prefect import task
 
+from evaluation.names import SCORES
 from meshon import code_version
 from meshon.io.atomic import write_json
 from tasks.stage import load_problem
@@ -60,17 +61,20 @@ def result_geometry(record: dict, loaded: Any) -> Any:
     """Accessory vertices (Va, 3) of a result, in base file units."""
     import numpy as np
 
+    from meshon.core.frames import apply_matrix
+
     if record.get("vertices"):
         return np.load(record["vertices"])
-    matrix = np.asarray(record["matrix"])
-    return loaded.accessory.vertices @ matrix[:3, :3].T + matrix[:3, 3]
+    return apply_matrix(np.asarray(record["matrix"]), loaded.accessory.vertices)
 
 
 @task(name="evaluate", cache_key_fn=_cache_key, persist_result=True, result_serializer="json")
 def evaluate_result(example: dict, record: dict, text: str, cfg: dict, store: str) -> dict:
     """Render the result (base + fitted accessory, grey, ``cfg.render.views`` views) and score the renders."""
     from evaluation.semantic import semantic_scores
-    from meshon.render import RenderConfig, render_views, save_png
+    from meshon.io.images import save_png
+    from meshon.render.config import RenderConfig
+    from meshon.render.raycast import render_views
 
     key = evaluation_key(record, cfg, text)
     out = Path(store) / "evaluations" / key
@@ -85,7 +89,7 @@ def evaluate_result(example: dict, record: dict, text: str, cfg: dict, store: st
     renders = [str(save_png(image, out / f"view_{k}.png")) for k, image in enumerate(images)]
     render_seconds = time.perf_counter() - tic
     scores = semantic_scores(images, text, cfg["semantic"]) if cfg["semantic"]["enabled"] else {
-        "notes": {name: "not computed: semantic scores disabled in config" for name in ("clip_score", "clip_iqa", "vqa_score")}
+        "notes": {name: "not computed: semantic scores disabled in config" for name in SCORES}
     }
     evaluation = {
         "key": key,

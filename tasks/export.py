@@ -6,6 +6,8 @@ from pathlib import Path
 import numpy as np
 from prefect import task
 
+from meshon.core.certificate import LENGTH_UNIT, POSE_METRICS
+from meshon.core.frames import apply_matrix
 from meshon.io.atomic import write_json
 from meshon.io.example import load_example
 from meshon.io.export import write_composition
@@ -27,12 +29,11 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
         shutil.copytree(record["dir"], out / "stages" / name, dirs_exist_ok=True)
     fitted = out / f"fitted_accessory{suffix}"
     shutil.copyfile(Path(final["dir"]) / f"fitted_accessory{suffix}", fitted)
-    matrix = np.asarray(final["matrix"])
     acc = loaded.accessory
     if final.get("vertices"):  # a deformed accessory (Step 4)
         fitted_vertices = np.load(final["vertices"])
     else:
-        fitted_vertices = acc.vertices @ matrix[:3, :3].T + matrix[:3, 3]
+        fitted_vertices = apply_matrix(np.asarray(final["matrix"]), acc.vertices)
     write_composition(loaded.base, fitted_vertices, acc.faces, out / "composition.ply")
     write_json(
         out / "transform.json",
@@ -43,13 +44,10 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
             "stages": {name: r["matrix"] for name, r in records.items()},
         },
     )
-    overall_keys = ("intersection_free", "intersecting_faces", "max_penetration", "min_distance", "crossing_edges",
-                    "inside_vertices", "base_components_inside", "touching", "base_self_intersecting",
-                    "accessory_self_intersecting", "region_gap_median", "region_gap_p90", "region_within_1pct", "accessory_gap_p10")
     metrics = {
         "overall": {
-            **{k: final["metrics"][k] for k in overall_keys},
-            "length_unit": "base bounding-box diagonal",
+            **{k: final["metrics"][k] for k in POSE_METRICS},
+            "length_unit": LENGTH_UNIT,
             "final_stage": final["stage"],
             "seconds": seconds,
             "all_cached": all(cached.values()),

@@ -1,14 +1,8 @@
-"""Prefect task: initialization (R0)."""
+"""Prefect task: initialization R0 (``conf/init``, :mod:`meshon.rigid.initialize`)."""
 
-from prefect import task
+from meshon.pipeline import StageSpec
+from tasks.stage import stage_task
 
-from tasks.stage import cache_key_fn, run_stage
-
-
-@task(name="initialize", cache_key_fn=cache_key_fn, persist_result=True, result_serializer="json")
-def initialize(example: dict, upstream: dict | None, cfg: dict, store: str, progress: bool = True) -> dict:
-    from meshon.rigid.initialize import InitConfig
-    from meshon.rigid.initialize import initialize as solve_init
-
-    config = InitConfig(**cfg)
-    return run_stage("initialize", example, None, cfg, store, lambda problem, _: solve_init(problem, config, progress))
+SECTION = "init"
+SPEC = StageSpec("initialize", "meshon.rigid.initialize:initialize", "meshon.rigid.configs:InitConfig")
+TASK = stage_task(SPEC)

@@ -1,10 +1,10 @@
-"""What every stage task shares: cache keys, the run store layout and the stage record.
+"""What every stage task shares: cache keys, the store layout and the stage record.
 
 Cache key of a stage = sha256(stage name, content hash of the example's files and the
-``region`` settings, the upstream
-stage's key, the stage's own config section, the meshon code hash, the task wrappers' hash). So a re-run reuses every
-unchanged stage, and a change to ``step3.*`` re-runs Step 3 only. Artifacts live in
-``<store>/stages/<stage>/<key>/``; Prefect's cache records (small JSON) in ``<store>/prefect``.
+``region`` settings, the upstream stage's key, the stage's own config section, what it does with
+an intersecting start, the meshon code hash, the task wrappers' hash). So a re-run reuses every
+unchanged stage, and a change to ``step3.*`` re-runs Step 3 and what follows it only. Artifacts
+live in ``<store>/stages/<stage>/<key>/``; Prefect's cache records (small JSON) in ``<store>/prefect``.
 """
 
 import functools
@@ -12,13 +12,16 @@ import hashlib
 import json
 import logging
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from meshon import code_version
+from prefect import Task, task
+
+from meshon.core.stage import StageRecord
+from meshon.core.version import code_version
 from meshon.io.atomic import write_json
 from meshon.io.example import load_example
+from meshon.pipeline import OnIntersectingStart, StageSpec
 
 # torch, Open3D and ipctk are imported only when a stage really runs (inside the functions below),
 # so a fully cached flow run starts in a few seconds.
@@ -38,12 +41,14 @@ def tasks_version() -> str:
     return digest.hexdigest()[:16]
 
 
-def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict) -> str:
+def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict,
+              on_intersecting_start: OnIntersectingStart = "raise") -> str:
     payload = {
         "stage": stage,
         "example": {k: v for k, v in example.items() if k != "dir"},  # file contents + region settings, not paths
         "upstream": upstream["key"] if upstream else None,
         "cfg": cfg,
+        "on_intersecting_start": on_intersecting_start,
         "code": code_version(),
         "tasks": tasks_version(),
     }
@@ -52,49 +57,49 @@ def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict) -> st
 
 def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
     """Prefect ``cache_key_fn``: the stage key (the task name is the stage name)."""
-    return stage_key(context.task.name, parameters["example"], parameters.get("upstream"), parameters["cfg"])
+    return stage_key(context.task.name, parameters["example"], parameters.get("upstream"), parameters["cfg"],
+                     parameters.get("on_intersecting_start", "raise"))
 
 
 @functools.lru_cache(maxsize=2)
 def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], ...]) -> tuple[Any, Any]:
-    from meshon.problem import build_problem
+    from meshon.core.problem import RegionConfig
+    from meshon.geometry.normalize import build_problem
 
     example = load_example(example_dir)
-    return build_problem(example, **dict(region)), example
+    problem = build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**dict(region)),
+                            material=example.spec.material)
+    return problem, example
 
 
 def load_problem(example: dict) -> tuple[Any, Any]:
-    """The normalized problem of an example (built once per process and example content)."""
+    """The normalized problem of an example and the loaded example (built once per process and example content)."""
     return _problem(example["dir"], example["fingerprint"], tuple(sorted(example["region"].items())))
 
 
-def run_stage(
-    stage: str,
-    example: dict,
-    upstream: dict | None,
-    cfg: dict,
-    store: str,
-    solve: Callable[[Any, Any], Any],
-) -> dict:
-    """Run one stage, write its artifacts atomically and return its (JSON) record.
+def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,
+              on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> dict:
+    """Run one stage from the upstream record, write its artifacts atomically and return its record (as a dict).
 
-    ``solve(problem, start_pose_or_None) -> StageResult`` is the meshon stage function. A result
-    with ``vertices`` (a deformed accessory, Step 4) is written and measured as that shape.
+    A result with ``vertices`` (a deformed accessory, Step 4) is written and measured as that shape.
     """
     import numpy as np
 
+    from meshon.core.pose import Pose
+    from meshon.geometry.normalize import deformed_problem
     from meshon.io.atomic import atomic_write
     from meshon.io.export import write_deformed_accessory, write_fitted_accessory
     from meshon.metrics import pose_metrics
-    from meshon.problem import deformed_problem
-    from meshon.rigid.pose import Pose
+    from meshon.pipeline import next_start
+    from meshon.pipeline import run_stage as solve_stage
 
-    key = stage_key(stage, example, upstream, cfg)
-    out = Path(store) / "stages" / stage / key
+    key = stage_key(spec.name, example, upstream, cfg, on_intersecting_start)
+    out = Path(store) / "stages" / spec.name / key
     problem, loaded = load_problem(example)
-    start = Pose.from_dict(upstream["pose"]) if upstream else None
+    start = next_start(spec, StageRecord.from_dict(upstream) if upstream else None)
     tic = time.perf_counter()
-    result = solve(problem, start)
+    result = solve_stage(spec, problem, start, spec.make_config(cfg), on_intersecting_start=on_intersecting_start,
+                         progress=progress)
     seconds = time.perf_counter() - tic
     matrix = problem.frames.pose_to_matrix(result.pose)
     accessory = loaded.accessory
@@ -111,35 +116,26 @@ def run_stage(
         atomic_write(vertices_file, lambda p: np.save(p, file_vertices))
     write_json(out / "history.json", result.history)
     write_json(out / "config.json", cfg)
-    record = {
-        "stage": stage,
-        "key": key,
-        "dir": str(out),
-        "pose": result.pose.to_dict(),
-        "matrix": matrix.tolist(),
-        "vertices": str(vertices_file) if vertices_file else None,  # deformed accessory, base file units
-        "metrics": {**metrics, **{k: v for k, v in result.info.items() if isinstance(v, int | float | str | bool)}},
-        "info": result.info,
-        "seconds": seconds,
-    }
+    record = StageRecord(
+        stage=spec.name, key=key, dir=str(out), pose=result.pose, matrix=matrix.tolist(),
+        vertices=str(vertices_file) if vertices_file else None, metrics={**metrics, **result.metrics},
+        details=result.details, alternatives=tuple(result.alternatives), skipped=result.skipped, seconds=seconds,
+    ).to_dict()
     write_json(out / RECORD, record)
-    log.info(
-        "%s: %.1f s, intersection-free %s, region gap median %.4g",
-        stage, seconds, metrics["intersection_free"], metrics["region_gap_median"],
-    )
+    log.info("%s: %.1f s, intersection-free %s, region gap median %.4g",
+             spec.name, seconds, metrics["intersection_free"], metrics["region_gap_median"])
     return record
 
 
-def upstream_alternatives(upstream: dict | None, from_stage: str) -> list:
-    """The upstream stage's other candidate poses (``info["alternatives"]``), only when it is ``from_stage``.
+def stage_task(spec: StageSpec) -> Task:
+    """The cached Prefect task of a stage (named after it, so its records and artifacts are keyed by it)."""
 
-    A stage that follows another one (the benchmark's leave-one-out rows) gets none.
-    """
-    from meshon.rigid.pose import Pose
+    @task(name=spec.name, cache_key_fn=cache_key_fn, persist_result=True, result_serializer="json")
+    def run(example: dict, upstream: dict | None, cfg: dict, store: str,
+            on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> dict:
+        return run_stage(spec, example, upstream, cfg, store, on_intersecting_start, progress)
 
-    if upstream is None or upstream["stage"] != from_stage:
-        return []
-    return [Pose.from_dict(p) for p in upstream["info"].get("alternatives", [])]
+    return run
 
 
 def record_is_complete(record: dict) -> bool:

@@ -1,17 +1,12 @@
-"""Prefect task: Step 2, trajectory-based intersection solve (R2)."""
+"""Prefect task: Step 2, trajectory-based intersection solve R2 (``conf/step2``, :mod:`meshon.rigid.trajectory`).
 
-from prefect import task
+It also solves towards Step 1's other minima when it follows Step 1.
+"""
 
-from tasks.stage import cache_key_fn, run_stage, upstream_alternatives
+from meshon.pipeline import StageSpec
+from tasks.stage import stage_task
 
-
-@task(name="step2_trajectory", cache_key_fn=cache_key_fn, persist_result=True, result_serializer="json")
-def step2_trajectory(example: dict, upstream: dict, cfg: dict, store: str, progress: bool = True) -> dict:
-    from meshon.rigid.trajectory import Step2Config, trajectory_solve
-
-    config = Step2Config(**cfg)
-    alternatives = upstream_alternatives(upstream, "step1_tight_fit")  # Step 1's other minima
-    return run_stage(
-        "step2_trajectory", example, upstream, cfg, store,
-        lambda problem, pose: trajectory_solve(problem, pose, config, progress, alternatives),
-    )
+SECTION = "step2"
+SPEC = StageSpec("step2_trajectory", "meshon.rigid.trajectory:trajectory_solve", "meshon.rigid.configs:Step2Config",
+                 follows="step1_tight_fit")
+TASK = stage_task(SPEC)

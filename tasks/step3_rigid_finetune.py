@@ -1,17 +1,12 @@
-"""Prefect task: Step 3, rigid finetuning with the IPC barrier (R3)."""
+"""Prefect task: Step 3, rigid finetuning with the IPC barrier R3 (``conf/step3``, :mod:`meshon.rigid.finetune`).
 
-from prefect import task
+It also runs from Step 2's other free poses when it follows Step 2.
+"""
 
-from tasks.stage import cache_key_fn, run_stage, upstream_alternatives
+from meshon.pipeline import StageSpec
+from tasks.stage import stage_task
 
-
-@task(name="step3_rigid_finetune", cache_key_fn=cache_key_fn, persist_result=True, result_serializer="json")
-def step3_rigid_finetune(example: dict, upstream: dict, cfg: dict, store: str, progress: bool = True) -> dict:
-    from meshon.rigid.finetune import Step3Config, rigid_finetune
-
-    config = Step3Config(**cfg)
-    alternatives = upstream_alternatives(upstream, "step2_trajectory")  # Step 2's other free poses
-    return run_stage(
-        "step3_rigid_finetune", example, upstream, cfg, store,
-        lambda problem, pose: rigid_finetune(problem, pose, config, progress, alternatives),
-    )
+SECTION = "step3"
+SPEC = StageSpec("step3_rigid_finetune", "meshon.rigid.finetune:rigid_finetune", "meshon.rigid.configs:Step3Config",
+                 follows="step2_trajectory")
+TASK = stage_task(SPEC)

@@ -1,27 +1,94 @@
-"""Shared fixtures: small meshes built in code and a helper to make problems from them."""
+"""Shared fixtures: the composed configuration, small meshes built in code, problems, one rigid chain per run."""
 
+import copy
+import functools
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 import trimesh
+from hydra import compose, initialize_config_dir
 
-from meshon.io.example import Example
-from meshon.io.mesh import TriangleMesh
-from meshon.problem import CompositionProblem, build_problem
+from flows.config import register_configs, to_plain
+from meshon.core.mesh import TriangleMesh
+from meshon.core.problem import CompositionProblem, RegionConfig
 
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLES = REPO / "data" / "examples"
+MESHES = REPO / "data" / "meshes"
+# short schedules for end-to-end runs of the flows (everything else as the users have it)
+FAST = [
+    "init.orientation=input",
+    "step1.iterations=60",
+    "step2.n_candidates=20",
+    "step2.timesteps=8",
+    "step3.iterations=40",
+    "step4.iterations=30",
+    "progress=false",
+]
+
+
+@functools.cache
+def _composed(name: str, overrides: tuple[str, ...]) -> dict[str, Any]:
+    register_configs()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return to_plain(compose(name, overrides=list(overrides)))
+
+
+def compose_config(*overrides: str, name: str = "compose") -> dict[str, Any]:
+    """``conf/<name>.yaml`` composed as the entry points compose it, as plain containers (a fresh copy)."""
+    return copy.deepcopy(_composed(name, overrides))
+
+
+@pytest.fixture(scope="session")
+def cfg() -> dict[str, Any]:
+    """The default configuration, as users get it (progress bars off)."""
+    return compose_config("progress=false")
+
+
+def default_region() -> RegionConfig:
+    return RegionConfig(**compose_config()["region"])
 
 
 def mesh_of(tm: trimesh.Trimesh) -> TriangleMesh:
     return TriangleMesh(np.asarray(tm.vertices, float), np.asarray(tm.faces, np.int64))
 
 
-def problem_of(base: trimesh.Trimesh, accessory: trimesh.Trimesh, region: np.ndarray | None = None) -> CompositionProblem:
-    """A problem whose accessory sits where it is in ``accessory`` (use ``frames`` to pose it)."""
-    region = np.arange(len(base.faces)) if region is None else region
-    return build_problem(Example(None, mesh_of(base), mesh_of(accessory), region))
+def problem_of(base: trimesh.Trimesh, accessory: trimesh.Trimesh, region: np.ndarray | None = None,
+               material: Any = None, **region_changes: Any) -> CompositionProblem:
+    """A problem whose accessory sits where it is in ``accessory`` (use ``frames`` to pose it); default region settings."""
+    from meshon.geometry.normalize import build_problem
+
+    faces = np.arange(len(base.faces)) if region is None else region
+    return build_problem(mesh_of(base), mesh_of(accessory), faces, replace(default_region(), **region_changes),
+                         material=material)
+
+
+def example_problem(name: str, cfg: dict[str, Any]) -> CompositionProblem:
+    from meshon.geometry.normalize import build_problem
+    from meshon.io.example import load_example
+
+    example = load_example(EXAMPLES / name)
+    return build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**cfg["region"]),
+                         material=example.spec.material)
+
+
+@pytest.fixture(scope="session")
+def torus_problem(cfg: dict[str, Any]) -> CompositionProblem:
+    """The procedural ring-on-finger example."""
+    return example_problem("torus_capsule", cfg)
+
+
+@pytest.fixture(scope="session")
+def torus_chain(torus_problem: CompositionProblem, cfg: dict[str, Any]) -> dict[str, Any]:
+    """Init (file orientation) and Steps 1-3 on the ring example, run once for every test that needs them."""
+    from benchmarks.common import run_stages
+
+    short = {**cfg, "init": {**cfg["init"], "orientation": "input"}, "step2": {**cfg["step2"], "n_candidates": 30},
+             "step3": {**cfg["step3"], "iterations": 100}}
+    return run_stages(torus_problem, short)
 
 
 @pytest.fixture
@@ -38,3 +105,15 @@ def sheet(n: int = 40, size: float = 4.0) -> trimesh.Trimesh:
     a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
     faces = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
     return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def brute_force_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Exact point-to-mesh distance by testing every (point, triangle) pair."""
+    tris = vertices[faces]  # (F, 3, 3)
+    pairs_p = np.repeat(points, len(faces), axis=0)
+    pairs_t = np.tile(tris, (len(points), 1, 1))
+    closest = trimesh.triangles.closest_point(pairs_t, pairs_p)
+    return np.linalg.norm(closest - pairs_p, axis=1).reshape(len(points), len(faces)).min(axis=1)
+
+
+from tests.models import offline, tiny_clip, tiny_llava  # noqa: E402, F401 - fixtures for every test

@@ -1,5 +1,9 @@
 # Registration baselines (paper supplementary, "Comparison with Point Registration Methods"), Open3D.
 # Lengths in region units (1 = diagonal of the highlighted region's bounding box), like every length in conf/.
+defaults:
+  - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
+  - _self_
+
 initializations: 50          # random start rotations of Best ICP / Best FGR (paper: n = 50, best RMSE wins)
 scale_factor: 2.0            # the heuristic initialization's s* (paper: 2.0); translation = region centroid
 target: region               # region | base: points the accessory is registered to

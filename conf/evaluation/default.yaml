@@ -1,4 +1,8 @@
 # Evaluation of every result (paper Sec. 5 + supplementary "Quantitative Comparison").
+defaults:
+  - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
+  - _self_
+
 prompt: "{accessory} on {base}"    # text scored by CLIP / VQAScore, from example.yaml's base.text and accessory.text
 render:                            # grey renders, "4 manually sampled viewpoints" in the paper: a turntable here
   width: 512                       # pixels

@@ -1,4 +1,8 @@
 # Initialization R0 (paper Sec. 3.5, supplementary "VLM"); orientation by an offline geometric search.
+defaults:
+  - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
+  - _self_
+
 scale_factor: 2.0              # s* = scale_factor * diag(region bbox) / diag(accessory bbox)  (paper: 2.0)
 translation_jitter: 0.0        # std of the Gaussian jitter eta on t* = region centroid, region units (paper: optional)
 orientation: search            # search | input (keep the accessory file's orientation)

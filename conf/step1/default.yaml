@@ -1,4 +1,8 @@
 # Step 1: rigid tight fit with intersections (paper Sec. 3.1).
+defaults:
+  - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
+  - _self_
+
 iterations: 200
 lr_rotation: 0.02         # Adam, on the 6D rotation entries
 lr_translation: 0.01      # Adam, region units

@@ -1,4 +1,8 @@
 # Step 2: trajectory-based intersection solve (paper Sec. 3.2).
+defaults:
+  - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
+  - _self_
+
 n_candidates: 100          # n intersection-free start poses (paper: 100)
 timesteps: 25              # m SLERP timesteps per trajectory (paper: 25)
 sigma_rotation: 0.1        # initial sigma_rot, radians

@@ -1,6 +1,9 @@
 # Step 3: rigid finetuning with the IPC barrier (paper Sec. 3.3).
+defaults:
+  - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
+  - _self_
+
 iterations: 300
-on_intersecting_start: raise     # raise | skip: return the start unchanged (the benchmark's leave-one-out ablation)
 lr_rotation: 0.005
 lr_translation: 0.002        # region units
 lr_scale: 0.002              # on log(scale)
@@ -9,7 +12,7 @@ barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # paper: L = L_p + L_IPC
 barrier_weight: 1.0          # initial barrier stiffness kappa
 barrier: ipc                 # ipc: full IPC barrier (vertex-face both ways + edge-edge, ipctk) | paper: b_h(d) on accessory vertices
-ipc_margin: 0.02             # base faces this close to the accessory enter the collision mesh (barrier, ccd), region units
+ipc_margin: ${mul:2.0,${.barrier_h}}   # 2 h: base faces this close to the accessory enter the collision mesh (barrier, ccd), region units
 barrier_sides: both          # accessory (paper: accessory vertices vs base) | both (+ base vertices vs accessory)
 barrier_edge_spacing: 0.005  # extra barrier points along accessory edges, region units; 0 = vertices only (paper)
 barrier_max_edge_points: 50000

@@ -1,8 +1,10 @@
 # Step 4: elastic deformation through per-face Jacobians (paper Sec. 3.4).
 # Stiffness unit: E in kPa-like "MeshOn units"; the paper clamps E at 1000 (min_young).
-enabled: true                # false: the rigid (Step 3) result is the output
+defaults:
+  - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
+  - _self_
+
 iterations: 500
-on_intersecting_start: raise     # raise | skip: return the start unchanged (the benchmark's leave-one-out ablation)
 lr: 0.005                    # Adam on the Jacobian entries
 proximity_threshold: 0.1     # l, region units (paper: 0.01 in its unstated unit; 0.01 region units masks out almost every gap left by Step 3)
 barrier_h: 0.01              # h (paper: 0.01), region units
@@ -12,7 +14,7 @@ elastic_weight: 1.0e-2       # lambda_e on the neo-Hookean energy (area-weighted
 thickness: 0.02              # shell thickness t of the bending energy E t^2/(24(1-nu^2)) sum (dtheta)^2 3|e|^2/A, region units; 0 = membrane only (not in the paper: without it soft shells crumple)
 sds_weight: 0.0              # lambda_SDS: diffusion guidance (a later stage; 0 = off)
 rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)
-ipc_margin: 0.015            # base faces this close to the accessory enter the collision mesh, region units (> barrier_h)
+ipc_margin: ${mul:1.5,${.barrier_h}}   # 1.5 h: base faces this close to the accessory enter the collision mesh, region units (> barrier_h)
 min_separation: 1.0e-5       # accepted steps keep the accessory this far from the base, region units
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
 max_backtracks: 8            # halvings of a step whose end fails the exact intersection test

@@ -19,51 +19,29 @@ the point of the comparison, and their intersections are measured and reported a
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import open3d as o3d
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
+from tqdm import tqdm
 
-from meshon.problem import CompositionProblem
-from meshon.rigid.pose import Pose
-from meshon.rigid.result import StageResult
+from meshon.baselines.config import BaselineConfig
+from meshon.core.frames import apply_matrix
+from meshon.core.pose import Pose
+from meshon.core.problem import CompositionProblem
+from meshon.core.stage import StageResult, StageStart
 
 log = logging.getLogger(__name__)
-_reg = o3d.pipelines.registration
-
-
-@dataclass(frozen=True)
-class BaselineConfig:
-    method: str  # best_icp | best_fgr | ransac_icp | ransac_fgr
-    initializations: int  # random start rotations of best_* (paper: 50)
-    scale_factor: float  # s* of the heuristic initialization (paper: 2.0)
-    target: str  # region | base: the points the accessory is registered to
-    icp_threshold: float  # max correspondence distance of ICP, region units (paper: 5000)
-    icp_iterations: int
-    icp_with_scaling: bool  # similarity ICP (the paper's baselines are rigid)
-    voxel_size: float  # FPFH / FGR / RANSAC voxel, region units (paper: 0.05)
-    distance_multiplier: float  # correspondence distance = multiplier * voxel (paper: 1.5)
-    normal_radius: float  # in voxels
-    feature_radius: float  # in voxels
-    max_nn_normal: int
-    max_nn_feature: int
-    fgr_iterations: int
-    fgr_decrease_mu: bool  # graduated non-convexity schedule of FGR
-    fgr_tuple_scale: float
-    fgr_maximum_tuple_count: int
-    ransac_n: int
-    ransac_edge_length: float  # CorrespondenceCheckerBasedOnEdgeLength
-    ransac_max_iterations: int
-    ransac_confidence: float
-    seed: int
+_reg: Any = o3d.pipelines.registration  # (its stubs miss default arguments)
 
 
 def _cloud(points: np.ndarray) -> o3d.geometry.PointCloud:
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points, np.float64)))
 
 
-def _features(points: np.ndarray, cfg: BaselineConfig) -> tuple[o3d.geometry.PointCloud, object]:
+def _features(points: np.ndarray, cfg: BaselineConfig) -> tuple[Any, Any]:
     """Voxel-downsampled cloud with normals and its FPFH features."""
     cloud = _cloud(points).voxel_down_sample(cfg.voxel_size)
     cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(cfg.normal_radius * cfg.voxel_size, cfg.max_nn_normal))
@@ -108,21 +86,18 @@ def _ransac(source_points: np.ndarray, target_features, cfg: BaselineConfig) -> 
     return np.asarray(result.transformation)
 
 
-def _apply(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
-    return points @ matrix[:3, :3].T + matrix[:3, 3]
-
-
 def _rmse(points: np.ndarray, target_tree) -> float:
     """Root mean square distance of points (N, 3) to the nearest target point."""
     distance, _ = target_tree.query(points)
     return float(np.sqrt(np.mean(distance**2)))
 
 
-def register_baseline(problem: CompositionProblem, cfg: BaselineConfig, progress: bool = True) -> StageResult:
-    """Run one baseline; the result pose is s* R_start then the registration's transform, no intersection handling."""
-    from scipy.spatial import cKDTree
-    from tqdm import tqdm
+def register_baseline(problem: CompositionProblem, start: StageStart, cfg: BaselineConfig, *,
+                      progress: bool = False) -> StageResult:
+    """Run one baseline; the result pose is s* R_start then the registration's transform, no intersection handling.
 
+    Baselines start from the heuristic initialization, not from an upstream stage (``start`` is empty).
+    """
     if cfg.method not in BASELINES:
         raise ValueError(f"baseline method must be one of {sorted(BASELINES)}, got {cfg.method!r}")
     if cfg.target not in ("region", "base"):
@@ -139,14 +114,14 @@ def register_baseline(problem: CompositionProblem, cfg: BaselineConfig, progress
         starts = Rotation.random(cfg.initializations, random_state=rng).as_matrix()  # (n, 3, 3)
     else:
         starts = np.eye(3)[None]
-    history: dict[str, list] = {"rmse": []}
-    best = (np.inf, None)
+    history: dict[str, list[float]] = {"rmse": []}
+    best: tuple[float, np.ndarray] = (np.inf, np.eye(4))
     for rotation in tqdm(starts, desc=cfg.method, disable=not progress, leave=False):
-        start = np.eye(4)
-        start[:3, :3] = rotation
-        source_points = _apply(start, placed)
-        matrix = BASELINES[cfg.method](source_points, target, target_features, cfg) @ start
-        rmse = _rmse(_apply(matrix, placed), tree)
+        turn = np.eye(4)
+        turn[:3, :3] = rotation
+        source_points = apply_matrix(turn, placed)
+        matrix = BASELINES[cfg.method](source_points, target, target_features, cfg) @ turn
+        rmse = _rmse(apply_matrix(matrix, placed), tree)
         history["rmse"].append(rmse)
         if rmse < best[0]:
             best = (rmse, matrix)
@@ -174,7 +149,7 @@ def _ransac_icp(source_points, target, target_features, cfg):
 
 def _ransac_fgr(source_points, _target, target_features, cfg):
     coarse = _ransac(source_points, target_features, cfg)
-    return _fgr(_apply(coarse, source_points), target_features, cfg) @ coarse
+    return _fgr(apply_matrix(coarse, source_points), target_features, cfg) @ coarse
 
 
 # method -> registration of source points (N, 3) onto the target: 4x4 transform of the source

@@ -1,1 +1,1 @@
-"""Contact potentials beyond the paper's vertex-face barrier (ipctk)."""
+"""Contact between accessory and base: barrier potentials, continuous collision detection, safe steps (ipctk)."""

@@ -11,8 +11,9 @@ pose alone cannot see.
 import ipctk
 import numpy as np
 
-from meshon.contact.collision_mesh import DistanceToAccessory, LocalCollisionMesh
-from meshon.problem import CompositionProblem
+from meshon.core.problem import CompositionProblem
+from meshon.geometry.accessory import AccessorySurface
+from meshon.geometry.collision_mesh import LocalCollisionMesh
 
 
 class ContinuousCollision:
@@ -26,13 +27,13 @@ class ContinuousCollision:
         self.min_distance = min_distance  # region units
         self._separation: tuple[np.ndarray, float] | None = None
 
-    def _cover(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> None:
+    def _cover(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, surface: AccessorySurface) -> None:
         """Make sure the collision mesh holds every base face the motion start -> end can touch."""
         local = self.local
         if max(local.displacement(start), local.displacement(end)) <= local.built_reach:
             return
         step = float(np.linalg.norm(end - start, axis=1).max())
-        local.build(start, faces, distance, reach=max(local.reach, 2.0 * step))
+        local.build(start, faces, surface, reach=max(local.reach, 2.0 * step))
         self._separation = None
 
     def separation(self, world: np.ndarray) -> float:
@@ -57,14 +58,14 @@ class ContinuousCollision:
         """``min_distance``, or half the start's separation when the start is already closer than that."""
         return min(self.min_distance, 0.5 * self.separation(start))
 
-    def stepsize(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory,
+    def stepsize(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, surface: AccessorySurface,
                  start_separation: float | None = None) -> float:
         """Largest t in [0, 1] such that start + t (end - start) (Va, 3) stays collision-free.
 
         ``start_separation``: the start's smallest primitive distance when the caller knows it
         (e.g. from the barrier's contact set), which spares computing it.
         """
-        self._cover(start, end, faces, distance)
+        self._cover(start, end, faces, surface)
         local = self.local
         if local.mesh is None:
             return 1.0
@@ -78,9 +79,12 @@ class ContinuousCollision:
             required = min(self.min_distance, 0.5 * start_separation)
         return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required))
 
-    def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, distance: DistanceToAccessory) -> bool:
-        """Whether the straight-line motion start -> end (Va, 3) keeps the accessory off the base."""
-        self._cover(start, end, faces, distance)
+    def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, surface: AccessorySurface) -> bool:
+        """Whether the straight-line motion start -> end (Va, 3) keeps the accessory off the base.
+
+        ``surface`` is the accessory at ``start`` (it covers the collision mesh when rebuilt).
+        """
+        self._cover(start, end, faces, surface)
         local = self.local
         if local.mesh is None:
             return True

@@ -3,25 +3,28 @@
 The parameters are per-face Jacobians J (F, 3, 3), initialised from the Step-3 shape (the rest
 shape); vertices come from the Poisson solve X = P(J) (:mod:`meshon.deform.poisson`). The loss
 
-    L = w_p L_p(X; l = 0.01) + kappa L_IPC(X) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
+    L = w_p L_p(X) + kappa L_IPC(X) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
 
-is minimized with Adam. L_p is the masked two-sided proximity; the region -> accessory pairs
-(nearest triangle and barycentric weights on the deforming accessory) are recomputed every
-``rebuild_every`` iterations and evaluated on the current vertices in between; accessory ->
-region pairs use the static region BVH every iteration. L_IPC is the full IPC barrier (ipctk). E_bend (:mod:`meshon.deform.bending`, not in the paper)
+is minimized with Adam. L_p is the masked two-sided proximity (:mod:`meshon.losses.proximity`);
+the region -> accessory pairs (nearest triangle and barycentric weights on the deforming
+accessory) are recomputed every ``rebuild_every`` iterations and evaluated on the current
+vertices in between; accessory -> region pairs use the static region BVH every iteration.
+L_IPC is the full IPC barrier (ipctk). E_bend (:mod:`meshon.deform.bending`, not in the paper)
 gives the shell the bending rigidity of its thickness, without which the membrane energy lets a
 soft accessory crumple.
+
 Because X is linear in J, a step of J moves every vertex along a straight line, so the
-continuous collision step bound of ipctk is exact for it: the step is cut to a fraction of the
-collision-free step size, then the new shape must pass the exact intersection test (else the
-step is halved; containment cannot change without a crossing along a certified path, so the
-per-step test checks crossings, and the stage's certificate checks everything). Every accepted
-iterate is thus intersection-free along the whole path.
+continuous collision step bound of ipctk is exact for it: the safe-step acceptor
+(:mod:`meshon.contact.safe_step`) cuts the step to a fraction of the collision-free step size,
+then the new shape must pass the exact crossing test (else the step is halved; containment
+cannot change without a crossing along a certified path, so the per-step test checks crossings,
+and the stage's certificate checks everything). Every accepted iterate is thus intersection-free
+along the whole path.
 """
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -29,126 +32,124 @@ from tqdm import tqdm
 
 from meshon.contact.ccd import ContinuousCollision
 from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.contact.safe_step import safe_step
+from meshon.core.pose import Pose
+from meshon.core.problem import CompositionProblem
+from meshon.core.stage import IntersectingStart, StageResult, StageStart
 from meshon.deform.bending import BendingRest, bending_energy
-from meshon.deform.materials import Material
+from meshon.deform.config import Step4Config
+from meshon.deform.materials import Material, resolve_material
 from meshon.deform.neo_hookean import RestShape, lame_parameters, neo_hookean, strain_statistics
 from meshon.deform.poisson import PoissonSystem, poisson_solve
-from meshon.geometry.bvh import TriangleBVH
+from meshon.geometry.accessory import DeformedAccessory
 from meshon.geometry.intersection import IntersectionTest
-from meshon.losses.proximity import proximity_loss
-from meshon.problem import CompositionProblem, deformed_problem
-from meshon.rigid.objective import bounding_sphere
-from meshon.rigid.pose import Pose
-from meshon.rigid.result import StageResult
+from meshon.geometry.normalize import deformed_problem
+from meshon.losses.proximity import RegionSurface, proximity_loss, squared_to_surface
 
 log = logging.getLogger(__name__)
 
 Guidance = Callable[[torch.Tensor, np.ndarray], torch.Tensor]  # (vertices (V, 3), faces (F, 3)) -> SDS loss
+TERMS = ("proximity", "barrier", "elastic", "bending")
 
 
-@dataclass(frozen=True)
-class Step4Config:
-    enabled: bool
-    iterations: int
-    on_intersecting_start: str  # raise | skip (return the start pose unchanged, for ablations)
-    lr: float  # Adam on the Jacobian entries
-    proximity_threshold: float  # l, region units (paper: 0.01)
-    barrier_h: float  # h, region units (paper: 0.01)
-    proximity_weight: float  # w_p
-    barrier_weight: float  # kappa
-    elastic_weight: float  # lambda_e (on the neo-Hookean membrane and the bending energy)
-    thickness: float  # shell thickness t of the bending energy, region units (0: membrane only)
-    sds_weight: float  # lambda_SDS (0: no diffusion guidance)
-    rebuild_every: int  # iterations between rebuilds of the accessory distance structure (paper: 20)
-    ipc_margin: float  # base faces this close to the accessory enter the collision mesh, region units
-    min_separation: float  # accepted steps keep the accessory this far from the base, region units
-    ccd_fraction: float  # a step is cut to this fraction of the collision-free step size
-    max_backtracks: int
-    area_floor: float  # faces below this fraction of the mean area are zero-area: no weight in the solve, a tiny rest shape in E_NH
-    min_young: float  # E is clamped at this (paper: 1000)
-    default_material: str
-    materials: dict
+class LinearStep:
+    """The shapes x_now + alpha (x_new - x_now) (a :class:`~meshon.contact.safe_step.StepCandidates`).
+
+    X is affine in J, so blending the Jacobians moves every vertex on this straight line.
+    """
+
+    straight = True
+
+    def __init__(self, problem: CompositionProblem, test: IntersectionTest, x_now: np.ndarray, x_new: np.ndarray) -> None:
+        self.problem, self.test, self.x_now, self.delta = problem, test, x_now, x_new - x_now
+
+    def positions(self, alpha: float) -> np.ndarray:
+        return self.x_now + alpha * self.delta
+
+    def admissible(self, alpha: float) -> bool:
+        """No crossing at alpha (the path is CCD-certified, so containment cannot have changed)."""
+        moved = IntersectionTest(deformed_problem(self.problem, self.positions(alpha)), self.test)
+        return not moved.intersects(Pose.identity(), containment=False)
 
 
-def _region_pairs(points: np.ndarray, bvh: TriangleBVH) -> tuple[torch.Tensor, torch.Tensor]:
-    """Nearest triangle (N,) and barycentric weights (N, 3) on the mesh of ``bvh`` for each point."""
-    face, bary = bvh.closest(points)
-    return torch.as_tensor(face), torch.as_tensor(bary)
+class ElasticObjective:
+    """The terms of Step 4's loss at deformed vertices x (V, 3), with the region -> accessory pairs it tracks."""
+
+    def __init__(self, problem: CompositionProblem, rest: np.ndarray, material: Material, cfg: Step4Config,
+                 guidance: Guidance | None) -> None:
+        faces = problem.accessory_faces
+        self.faces, self.faces_t, self.cfg, self.guidance, self.material = faces, torch.as_tensor(faces), cfg, guidance, material
+        self.region = RegionSurface(problem)
+        self.region_points = torch.as_tensor(problem.region_points)  # (Nr, 3)
+        self.region_points_np = problem.region_points
+        self.shape = RestShape(rest, faces, cfg.area_floor)
+        self.hinges = BendingRest(rest, faces, cfg.area_floor)
+        self.mu, self.lam = lame_parameters(material.young, material.poisson)
+        self.barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin)
+        self.pairs: tuple[torch.Tensor, torch.Tensor] = self.track(rest)
+
+    def track(self, x: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """Nearest accessory face (Nr,) and barycentric weights (Nr, 3) of every region point, at shape x."""
+        face, bary = DeformedAccessory(x, self.faces).closest(self.region_points_np)
+        return torch.as_tensor(face), torch.as_tensor(bary)
+
+    def terms(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        cfg = self.cfg
+        acc_sq = self.region.squared_distances(x, cfg.proximity_threshold)  # (V,)
+        region_sq = squared_to_surface(self.region_points, x, self.faces_t, *self.pairs)  # (Nr,)
+        surface = DeformedAccessory(x.detach().numpy(), self.faces)
+        terms = {
+            "proximity": proximity_loss(acc_sq, region_sq, cfg.proximity_threshold),
+            "barrier": self.barrier(x, surface),
+            "elastic": neo_hookean(x, self.shape, self.mu, self.lam),
+            "bending": bending_energy(x, self.hinges, self.material.young, self.material.poisson, cfg.thickness),
+        }
+        if self.guidance is not None and cfg.sds_weight > 0:
+            terms["sds"] = self.guidance(x, self.faces)
+        return terms
+
+    def total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+        cfg = self.cfg
+        loss = (cfg.proximity_weight * terms["proximity"] + cfg.barrier_weight * terms["barrier"]
+                + cfg.elastic_weight * (terms["elastic"] + terms["bending"]))
+        return loss + cfg.sds_weight * terms["sds"] if "sds" in terms else loss
 
 
-def elastic_deform(
-    problem: CompositionProblem, pose: Pose, material: Material, cfg: Step4Config,
-    guidance: Guidance | None = None, progress: bool = True,
-) -> StageResult:
-    """Deform the accessory posed at the intersection-free Step-3 ``pose``; returns base-frame vertices."""
+def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Config, *, progress: bool = False,
+                   guidance: Guidance | None = None) -> StageResult:
+    """Deform the accessory posed at the intersection-free Step-3 pose; returns base-frame vertices."""
     if cfg.sds_weight > 0 and guidance is None:
         raise ValueError("step4.sds_weight > 0 needs an SDS guidance model, and none is configured")
+    pose = start.required_pose("step4")
+    material = resolve_material(problem.accessory_material, cfg.materials, cfg.default_material, cfg.min_young)
     faces = problem.accessory_faces
     rest = pose.apply(problem.accessory_vertices)  # (Va, 3) base frame: the rest shape
     test = IntersectionTest(deformed_problem(problem, rest))
     if test.intersects(Pose.identity()):
-        if cfg.on_intersecting_start == "skip":  # an ablation without an earlier stage: report the start as it is
-            log.warning("step4: the start shape intersects the base; not run (on_intersecting_start=skip)")
-            return StageResult(pose, {}, {"skipped": "start shape intersects the base"})
-        raise ValueError("step4 needs an intersection-free start (the Step 3 output)")
+        raise IntersectingStart("step4: the start shape intersects the base (Step 4 needs Step 3's free pose)")
     system = PoissonSystem(rest, faces, cfg.area_floor)
-    shape = RestShape(rest, faces, cfg.area_floor)
-    hinges = BendingRest(rest, faces, cfg.area_floor)
-    if shape.degenerate:
-        log.warning("step4: %d zero-area accessory faces regularized (area floor %g)", shape.degenerate, cfg.area_floor)
-    mu, lam = lame_parameters(material.young, material.poisson)
+    objective = ElasticObjective(problem, rest, material, cfg, guidance)
+    if objective.shape.degenerate:
+        log.warning("step4: %d zero-area accessory faces regularized (area floor %g)", objective.shape.degenerate,
+                    cfg.area_floor)
     jacobians = torch.nn.Parameter(torch.as_tensor(system.jacobians(rest)))  # (F, 3, 3)
     optimizer = torch.optim.Adam([jacobians], lr=cfg.lr)
-    barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin)
     ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation)
-    region_points = torch.as_tensor(problem.region_points)  # (Nr, 3)
-    faces_t = torch.as_tensor(faces)
-    threshold = cfg.proximity_threshold
-    region_center, region_radius = bounding_sphere(problem.region_points)
 
-    def distance_to(x: np.ndarray):
-        return lambda p: TriangleBVH(x, faces).distance(p)
-
-    def losses(x: torch.Tensor, pairs) -> dict[str, torch.Tensor]:
-        xd = x.detach().numpy()
-        # vertices provably farther than l from the region's bounding sphere are masked (l^2): not searched
-        near = np.flatnonzero(np.linalg.norm(xd - region_center, axis=1) - region_radius < threshold)
-        face, bary = problem.region_bvh.closest(xd[near])
-        nearest = np.einsum("nk,nkd->nd", bary, problem.base_vertices[problem.base_faces[problem.region_faces[face]]])
-        acc_sq = torch.full((len(xd),), threshold**2, dtype=x.dtype).index_put(
-            (torch.as_tensor(near),), ((x[near] - torch.as_tensor(nearest)) ** 2).sum(-1))  # (Va,)
-        on_acc = (pairs[1][:, :, None] * x[faces_t[pairs[0]]]).sum(1)  # (Nr, 3) tracked points on the accessory
-        region_sq = ((region_points - on_acc) ** 2).sum(-1)  # (Nr,)
-        terms = {
-            "proximity": proximity_loss(acc_sq, region_sq, threshold),
-            "barrier": barrier(x, distance_to(xd)),
-            "elastic": neo_hookean(x, shape, mu, lam),
-            "bending": bending_energy(x, hinges, material.young, material.poisson, cfg.thickness),
-        }
-        if guidance is not None and cfg.sds_weight > 0:
-            terms["sds"] = guidance(x, faces)
-        return terms
-
-    def total(terms: dict[str, torch.Tensor]) -> torch.Tensor:
-        return (cfg.proximity_weight * terms["proximity"] + cfg.barrier_weight * terms["barrier"]
-                + cfg.elastic_weight * (terms["elastic"] + terms["bending"]) + cfg.sds_weight * terms.get("sds", 0.0))
-
-    history: dict[str, list[float]] = {"loss": [], "proximity": [], "barrier": [], "elastic": [], "bending": [],
-                                       "step": []}
+    history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": []}
     x_now = rest.copy()
     best = (float("inf"), x_now.copy())
     rejected = 0
-    pairs = _region_pairs(problem.region_points, TriangleBVH(x_now, faces))
     for it in tqdm(range(cfg.iterations), desc="step4 elastic", disable=not progress, leave=False):
         if it % cfg.rebuild_every == 0:
-            pairs = _region_pairs(problem.region_points, TriangleBVH(x_now, faces))
+            objective.pairs = objective.track(x_now)
         optimizer.zero_grad()
         x = poisson_solve(jacobians, system, known=x_now)  # x_now = P(J): the solve is affine along each step
-        terms = losses(x, pairs)
-        loss = total(terms)
+        terms = objective.terms(x)
+        loss = objective.total(terms)
         loss.backward()
         value = float(loss.detach())
-        for key in ("proximity", "barrier", "elastic", "bending"):
+        for key in TERMS:
             history[key].append(float(terms[key].detach()))
         history["loss"].append(value)
         if value < best[0]:
@@ -157,17 +158,10 @@ def elastic_deform(
         optimizer.step()
         with torch.no_grad():
             x_new = system.solve(jacobians.detach().numpy())
-            separation = barrier.min_distance(x_now, distance_to(x_now))  # h if no contact closer than h
-            t = ccd.stepsize(x_now, x_new, faces, distance_to(x_now), start_separation=separation)
-            alpha = 1.0 if t >= 1.0 else cfg.ccd_fraction * t
-            for _ in range(cfg.max_backtracks + 1):
-                candidate = x_now + alpha * (x_new - x_now)  # = P(old + alpha (J_new - old)): P is affine
-                moved = IntersectionTest(deformed_problem(problem, candidate), test)
-                if alpha > 0 and not moved.intersects(Pose.identity(), containment=False):  # the path is CCD-certified
-                    break
-                alpha *= 0.5
-            else:
-                alpha = 0.0
+            surface = DeformedAccessory(x_now, faces)
+            separation = objective.barrier.min_distance(x_now, surface)  # h if no contact closer than h
+            alpha = safe_step(x_now, LinearStep(problem, test, x_now, x_new), ccd, faces, surface, cfg.max_backtracks,
+                              cfg.ccd_fraction, start_separation=separation)
             jacobians.copy_(old + alpha * (jacobians - old))
             if alpha == 0.0:
                 rejected += 1
@@ -176,29 +170,28 @@ def elastic_deform(
                 x_now = x_now + alpha * (x_new - x_now)
         history["step"].append(alpha)
     with torch.no_grad():
-        final_terms = losses(torch.as_tensor(x_now), _region_pairs(problem.region_points, TriangleBVH(x_now, faces)))
-    final = float(total(final_terms))
+        objective.pairs = objective.track(x_now)
+        final_terms = objective.terms(torch.as_tensor(x_now))
+    final = float(objective.total(final_terms))
     if final <= best[0]:
         best = (final, x_now)
     vertices = best[1]
     if vertices is not x_now:  # an earlier iterate was better: report the terms of the returned shape
         with torch.no_grad():
-            final_terms = losses(torch.as_tensor(vertices),
-                                 _region_pairs(problem.region_points, TriangleBVH(vertices, faces)))
-    info = {
+            objective.pairs = objective.track(vertices)
+            final_terms = objective.terms(torch.as_tensor(vertices))
+    metrics: dict[str, Any] = {
         "final_loss": best[0],
-        "final_proximity": float(final_terms["proximity"]),
-        "final_elastic": float(final_terms["elastic"]),
-        "final_bending": float(final_terms["bending"]),
+        **{f"final_{k}": float(final_terms[k]) for k in ("proximity", "elastic", "bending")},
         "rejected_steps": rejected,
         "young": material.young,
         "poisson": material.poisson,
         "material_source": material.source,
-        **strain_statistics(vertices, shape),
+        **strain_statistics(vertices, objective.shape),
         "volume_change": _volume_change(rest, vertices, faces),
     }
-    log.info("step4: loss %.4g, max strain %.3g, %d steps rejected", best[0], info["strain_max"], rejected)
-    return StageResult(pose, history, info, vertices=vertices)
+    log.info("step4: loss %.4g, max strain %.3g, %d steps rejected", best[0], metrics["strain_max"], rejected)
+    return StageResult(pose, history, metrics, vertices=vertices)
 
 
 def _volume_change(rest: np.ndarray, deformed: np.ndarray, faces: np.ndarray) -> float:

@@ -22,13 +22,12 @@ import torch
 
 from meshon.geometry.topology import vertex_components
 
-AREA_FLOOR = 1e-12  # default: faces below this fraction of the mean area count as zero-area (step4.area_floor)
-
 
 class PoissonSystem:
     """The factorized Poisson system of one triangle mesh (rest vertices (V, 3), faces (F, 3))."""
 
-    def __init__(self, rest: np.ndarray, faces: np.ndarray, area_floor: float = AREA_FLOOR) -> None:
+    def __init__(self, rest: np.ndarray, faces: np.ndarray, area_floor: float) -> None:
+        """``area_floor``: faces below this fraction of the mean area are zero-area (``step4.area_floor``)."""
         rest = np.ascontiguousarray(rest, dtype=np.float64)
         faces = np.ascontiguousarray(faces, dtype=np.int64)
         self.rest, self.faces = rest, faces

@@ -6,10 +6,12 @@ from these fixed pairs (see :mod:`meshon.losses.proximity`); by Danskin's theore
 the exact gradient of the point-to-mesh distance.
 """
 
+from typing import Any
+
 import numpy as np
 import open3d as o3d
 
-_o3c = o3d.core
+_o3c: Any = o3d.core  # Open3D's stubs do not describe its numpy interop
 
 
 class TriangleBVH:
@@ -19,7 +21,7 @@ class TriangleBVH:
         self.vertices = np.ascontiguousarray(vertices, dtype=np.float64)  # (V, 3)
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)  # (F, 3)
         self.threads = threads
-        self._scene = o3d.t.geometry.RaycastingScene(nthreads=threads)
+        self._scene: Any = o3d.t.geometry.RaycastingScene(nthreads=threads)
         self._scene.add_triangles(
             _o3c.Tensor(self.vertices.astype(np.float32)), _o3c.Tensor(self.faces.astype(np.uint32))
         )

@@ -20,16 +20,18 @@ Penetration statistics (all lengths relative to the base bounding-box diagonal):
 both ways and edge-edge), 0 when they cross.
 """
 
-from dataclasses import dataclass
+from typing import Any
 
 import igl
 import ipctk
 import numpy as np
 
-from meshon.contact.collision_mesh import LocalCollisionMesh
+from meshon.core.certificate import Certificate
+from meshon.core.pose import Pose
+from meshon.core.problem import CompositionProblem
+from meshon.geometry.accessory import PosedAccessory
+from meshon.geometry.collision_mesh import LocalCollisionMesh
 from meshon.geometry.topology import closed_components, vertex_components, welded
-from meshon.problem import CompositionProblem
-from meshon.rigid.pose import Pose
 
 WINDING_INSIDE = 0.5  # generalized winding number above which a point is inside the base
 WINDING_AMBIGUOUS = 0.05  # fast winding numbers this close to WINDING_INSIDE are recomputed exactly
@@ -37,27 +39,17 @@ EXACT_WINDING_POINTS = 64  # up to this many query points, winding numbers are c
 TOUCHING = 1e-12  # primitive distances at or below this (relative to the base diagonal) are contacts
 
 
-@dataclass(frozen=True)
-class Certificate:
-    """Penetration statistics of one pose; lengths relative to the base bounding-box diagonal."""
-
-    intersection_free: bool
-    intersecting_faces: int  # accessory faces that cross the base surface or have a vertex inside it
-    crossing_edges: int  # accessory edges crossing base triangles + base edges crossing accessory triangles
-    inside_vertices: int  # accessory vertices with winding number > 0.5 w.r.t. the base
-    base_components_inside: int  # base components wholly inside a closed accessory component
-    touching: bool  # some accessory and base primitives at distance 0
-    max_penetration: float  # largest base-surface distance of an inside accessory vertex / base diagonal
-    min_distance: float  # smallest accessory-base primitive distance / base diagonal (0 when crossing)
-    base_self_intersecting: bool  # reported, never counted above
-    accessory_self_intersecting: bool  # reported, never counted above
-
-    def to_dict(self) -> dict:
-        return dict(self.__dict__)
-
-
 class IntersectionTest:
     """Reusable exact intersection queries for one problem (base BVH and winding numbers built once)."""
+
+    _winding: Any  # igl.FastWindingNumberBVH of the base
+    _base_representatives: np.ndarray  # (K,) one vertex per base component
+    _base_component_lo: np.ndarray  # (K, 3) component boxes
+    _base_component_hi: np.ndarray
+    _base_edge_mid: np.ndarray  # (Eb, 3) float32 box centres of the base edges
+    _base_edge_half: np.ndarray  # (Eb, 3) float32 half extents, padded
+    _representatives: np.ndarray  # one vertex per accessory component
+    _closed_faces: np.ndarray  # faces of the closed accessory components
 
     def __init__(self, problem: CompositionProblem, base_from: "IntersectionTest | None" = None) -> None:
         self.problem = problem
@@ -86,7 +78,7 @@ class IntersectionTest:
             self._representatives = np.unique(problem.accessory_components, return_index=True)[1]  # one per component
             closed = closed_components(problem.accessory_faces, problem.accessory_components)
             self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
-        self._accessory_winding = None  # built on first use, when there are many base components
+        self._accessory_winding: Any = None  # built on first use, when there are many base components
         self._self_intersecting: tuple[bool, bool] | None = None
 
     def winding_numbers(self, points: np.ndarray, exact_near_threshold: bool = False) -> np.ndarray:
@@ -183,7 +175,7 @@ class IntersectionTest:
         n = len(problem.accessory_vertices)
         crossing_keys = _edge_keys(problem.accessory_edges[acc_cross], n)
         face_edges = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1)  # (F, 3, 2)
-        face_bad = np.isin(_edge_keys(face_edges.reshape(-1, 2), n), crossing_keys).reshape(-1, 3).any(axis=1)
+        face_bad = np.asarray(np.isin(_edge_keys(face_edges.reshape(-1, 2), n), crossing_keys).reshape(-1, 3).any(axis=1))
         face_bad[hit_faces] = True
         face_bad |= inside[faces].any(axis=1)
         base_inside = self._base_components_inside(pose)
@@ -213,8 +205,7 @@ class IntersectionTest:
         if upper <= 0.0:
             return 0.0
         local = LocalCollisionMesh(self.problem, reach=upper * (1.0 + 1e-9))
-        local.build(world, self.problem.accessory_faces,
-                    lambda p: self.problem.accessory_bvh.distance(pose.inverse_apply(p)) * pose.scale)
+        local.build(world, self.problem.accessory_faces, PosedAccessory(self.problem, pose))
         if local.mesh is None:
             return upper
         vertices = local.vertices(world)

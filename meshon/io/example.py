@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from meshon.errors import InputError
-from meshon.io.mesh import TriangleMesh, load_mesh
+from meshon.core.errors import InputError
+from meshon.core.mesh import TriangleMesh
+from meshon.io.mesh import load_mesh
 
 log = logging.getLogger(__name__)
 

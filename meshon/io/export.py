@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from meshon.core.mesh import TriangleMesh
 from meshon.io.atomic import atomic_write
-from meshon.io.mesh import TriangleMesh
 
 
 def _format_float(x: float) -> str:

@@ -7,31 +7,17 @@ Face indices of a region file refer to the triangles produced by this loader.
 """
 
 import logging
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from meshon.errors import InputError
+from meshon.core.errors import InputError
+from meshon.core.mesh import TriangleMesh, face_areas
 
 log = logging.getLogger(__name__)
 
 SUPPORTED_SUFFIXES = (".obj", ".ply", ".off", ".stl", ".glb", ".gltf")
-
-
-@dataclass(frozen=True)
-class TriangleMesh:
-    """Triangle soup with explicit vertex order; positions in the file's own units."""
-
-    vertices: np.ndarray  # (V, 3) float64
-    faces: np.ndarray  # (F, 3) int64
-    path: Path | None = None
-
-    @property
-    def bbox_diagonal(self) -> float:
-        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
-        return float(np.linalg.norm(hi - lo))
 
 
 def _parse_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -101,9 +87,3 @@ def validate_mesh(mesh: TriangleMesh) -> TriangleMesh:
     if degenerate:
         log.warning("%s: %d of %d faces are degenerate (zero area)", name, degenerate, len(mesh.faces))
     return mesh
-
-
-def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Triangle areas (F,) in squared input units."""
-    v0, v1, v2 = (vertices[faces[:, k]] for k in range(3))
-    return 0.5 * np.linalg.norm(np.cross(v1 - v0, v2 - v0), axis=1)

@@ -11,32 +11,14 @@ Cameras orbit the scene's bounding sphere: view k sits at azimuth ``azimuth_offs
 distance where the sphere fills the vertical field of view ``fov`` times ``margin``.
 """
 
-from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 import open3d as o3d
 
-from meshon.io.atomic import atomic_write
+from meshon.render.config import RenderConfig
 
-_o3c = o3d.core
-
-
-@dataclass(frozen=True)
-class RenderConfig:
-    width: int  # pixels
-    height: int  # pixels
-    views: int  # cameras evenly spaced in azimuth
-    azimuth_offset: float  # degrees, azimuth of the first view (0 = looking at the front)
-    elevation: float  # degrees above the horizon
-    fov: float  # vertical field of view, degrees
-    margin: float  # bounding sphere radius / half the view height (>1 leaves a border)
-    up: tuple[float, float, float]  # up direction of the scene (file coordinates)
-    front: tuple[float, float, float]  # direction the scene faces (the first camera looks back along it)
-    albedo: tuple[float, ...]  # grey level per mesh, 0..1 (the last value repeats for further meshes)
-    ambient: float  # share of light that does not depend on the normal, 0..1
-    background: float  # grey level of empty pixels, 0..1
-    threads: int = 0  # Embree threads (0 = all)
+_o3c: Any = o3d.core  # Open3D's stubs do not describe its numpy interop
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -68,7 +50,7 @@ def render_views(meshes: list[tuple[np.ndarray, np.ndarray]], cfg: RenderConfig)
     """Grey renders (H, W, 3) uint8 of the meshes [(vertices (V, 3), faces (F, 3)), ...], one per view."""
     if not meshes or any(len(f) == 0 for _, f in meshes):
         raise ValueError("render_views needs at least one mesh, each with faces")
-    scene = o3d.t.geometry.RaycastingScene(nthreads=cfg.threads)
+    scene: Any = o3d.t.geometry.RaycastingScene(nthreads=cfg.threads)
     for vertices, faces in meshes:
         scene.add_triangles(_o3c.Tensor(np.ascontiguousarray(vertices, np.float32)),
                             _o3c.Tensor(np.ascontiguousarray(faces, np.uint32)))
@@ -96,10 +78,3 @@ def render_views(meshes: list[tuple[np.ndarray, np.ndarray]], cfg: RenderConfig)
         grey = np.clip(np.round(255.0 * shade), 0, 255).astype(np.uint8)
         images.append(np.repeat(grey[..., None], 3, axis=-1))
     return images
-
-
-def save_png(image: np.ndarray, path: str | Path) -> Path:
-    """Write an (H, W, 3) uint8 image as PNG, atomically."""
-    from PIL import Image
-
-    return atomic_write(Path(path), lambda p: Image.fromarray(image).save(p, format="PNG"))

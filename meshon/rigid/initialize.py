@@ -10,37 +10,20 @@ the region, are *preferred*: another candidate wins only when its score is lower
 """
 
 import logging
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
-from meshon.problem import CompositionProblem
+from meshon.core.pose import Pose
+from meshon.core.problem import CompositionProblem
+from meshon.core.rotation import cube_rotations
+from meshon.core.stage import StageResult, StageStart
+from meshon.rigid.configs import InitConfig
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.pose import Pose
-from meshon.rigid.result import StageResult
-from meshon.rigid.rotation import cube_rotations
-from meshon.rigid.tight_fit import Step1Config, tight_fit
+from meshon.rigid.tight_fit import descend
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class InitConfig:
-    scale_factor: float  # f in s* = f * diag(region) / diag(accessory); paper: 2.0
-    translation_jitter: float  # std of the Gaussian jitter eta, region units (paper: optional)
-    orientation: str  # "input": keep the file's orientation; "search": geometric search
-    random_candidates: int  # random rotations tried besides the 24 axis-aligned ones
-    include_input_placement: bool  # also try the pose the accessory has in its file, when near the region
-    search_iterations: int  # Step-1 iterations per candidate
-    search_points: int  # vertices per side in the search fits
-    search_lr_rotation: float
-    search_lr_translation: float
-    search_lr_scale: float
-    proximity_threshold: float  # l of the search fits and of the tightness score, region units
-    keep_input_margin: float  # relative score improvement needed to leave the preferred candidates
-    seed: int
 
 
 def heuristic_pose(rotation: np.ndarray, cfg: InitConfig, rng: np.random.Generator) -> Pose:
@@ -59,8 +42,8 @@ def _input_placement(problem: CompositionProblem) -> Pose | None:
     return pose if overlaps else None
 
 
-def initialize(problem: CompositionProblem, cfg: InitConfig, progress: bool = True) -> StageResult:
-    """Choose R0 = (s*, R*, t*) for Step 1."""
+def initialize(problem: CompositionProblem, start: StageStart, cfg: InitConfig, *, progress: bool = False) -> StageResult:
+    """Choose R0 = (s*, R*, t*) for Step 1 (the first stage: ``start`` is empty)."""
     rng = np.random.default_rng(cfg.seed)
     candidates: list[tuple[str, Pose, bool]] = []  # (name, pose, preferred)
     placed = _input_placement(problem) if cfg.include_input_placement else None
@@ -78,21 +61,13 @@ def initialize(problem: CompositionProblem, cfg: InitConfig, progress: bool = Tr
         raise ValueError(f"init.orientation must be 'input' or 'search', got {cfg.orientation!r}")
 
     if len(candidates) == 1:
-        return StageResult(candidates[0][1], {}, {"chosen": candidates[0][0], "candidates": []})
+        return StageResult(candidates[0][1], metrics={"chosen": candidates[0][0]}, details={"candidates": []})
 
-    fit_cfg = Step1Config(
-        iterations=cfg.search_iterations,
-        lr_rotation=cfg.search_lr_rotation,
-        lr_translation=cfg.search_lr_translation,
-        lr_scale=cfg.search_lr_scale,
-        proximity_threshold=cfg.proximity_threshold,
-        max_points=cfg.search_points,
-        seed=cfg.seed,
-    )
+    lrs = (cfg.search_lr_rotation, cfg.search_lr_translation, cfg.search_lr_scale)
     distances = RigidDistances.build(problem, cfg.search_points, cfg.seed, cfg.proximity_threshold)
     scores = []
     for _, pose, _ in tqdm(candidates, desc="init orientation search", disable=not progress, leave=False):
-        fitted = tight_fit(problem, pose, fit_cfg, distances, progress=False).pose
+        fitted = descend(pose, cfg.search_iterations, lrs, cfg.proximity_threshold, distances)[0]
         scores.append(distances.tightness(fitted, cfg.proximity_threshold))
     scores_arr = np.asarray(scores)
     preferred = np.array([p for _, _, p in candidates])
@@ -104,5 +79,5 @@ def initialize(problem: CompositionProblem, cfg: InitConfig, progress: bool = Tr
     name = candidates[chosen][0]
     log.info("init: chose %s (score %.4g; best preferred %.4g)", name, scores_arr[chosen], scores_arr[best_preferred])
     table = [{"name": n, "score": float(s)} for (n, _, _), s in zip(candidates, scores_arr, strict=True)]
-    return StageResult(candidates[chosen][1], {"search_score": scores}, {"chosen": name, "candidates": table})
+    return StageResult(candidates[chosen][1], {"search_score": scores}, {"chosen": name}, details={"candidates": table})
 

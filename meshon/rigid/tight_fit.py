@@ -7,43 +7,28 @@ near (an aviator's temple sunk into the head). Optional *restarts* (basin hoppin
 other minima: from R1, the accessory is turned by +-``restart_angle`` about each of its three
 principal axes and refitted (on a vertex subsample). A restart that falls back into a basin already
 found is dropped, so R1's own basin keeps the full-resolution R1. R1 is the lowest-L_p minimum, as
-in the paper; the others are returned as ``info["alternatives"]`` for Steps 2 and 3, which follow
+in the paper; the others are returned as ``alternatives`` for Steps 2 and 3, which follow
 each of them and keep the tightest intersection-free result (:mod:`meshon.rigid.trajectory`,
 :mod:`meshon.rigid.finetune`).
 """
 
 import logging
-from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 from tqdm import tqdm
 
+from meshon.core.pose import Pose
+from meshon.core.problem import CompositionProblem
+from meshon.core.rotation import axis_angle_to_matrix
+from meshon.core.stage import StageResult, StageStart
 from meshon.losses.proximity import proximity_loss
-from meshon.problem import CompositionProblem
+from meshon.rigid.configs import Step1Config
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.pose import Pose, PoseParameters
-from meshon.rigid.result import StageResult
-from meshon.rigid.rotation import axis_angle_to_matrix
+from meshon.rigid.parameters import PoseParameters
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Step1Config:
-    iterations: int
-    lr_rotation: float  # Adam step on the 6D rotation entries
-    lr_translation: float  # Adam step on the translation, region units
-    lr_scale: float  # Adam step on log(scale)
-    proximity_threshold: float  # l, region units (paper: 0.5)
-    max_points: int | None  # vertices per side used in L_p (None: all)
-    seed: int
-    restart_angle: float = 0.0  # radians; restarts turn R1 by +-this about each principal axis (0: none, the paper)
-    restart_iterations: int = 0  # Step-1 iterations of each restart
-    restart_points: int | None = None  # vertices per side in a restart's L_p (None: all)
-    restart_distinct: float = 0.0  # a restart is a new minimum if its surface lies this far from the kept ones
-    # (RMS nearest-vertex distance, as a fraction of the posed accessory's bounding-box diagonal)
 
 
 def make_optimizer(params: PoseParameters, lr_rotation: float, lr_translation: float, lr_scale: float) -> torch.optim.Adam:
@@ -56,22 +41,26 @@ def make_optimizer(params: PoseParameters, lr_rotation: float, lr_translation: f
     )
 
 
-def _descend(pose: Pose, cfg: Step1Config, distances: RigidDistances, progress: bool) -> tuple[Pose, float, list[float]]:
-    """Adam on L_p from ``pose``: (the pose with the lowest L_p seen, that L_p, L_p per iteration)."""
+def descend(pose: Pose, iterations: int, lrs: tuple[float, float, float], threshold: float, distances: RigidDistances,
+            progress: bool = False) -> tuple[Pose, float, list[float]]:
+    """Adam on L_p from ``pose`` (learning rates of rotation, translation, log-scale; threshold l).
+
+    Returns the pose with the lowest L_p seen, that L_p and L_p per iteration.
+    """
     params = PoseParameters(pose)
-    optimizer = make_optimizer(params, cfg.lr_rotation, cfg.lr_translation, cfg.lr_scale)
+    optimizer = make_optimizer(params, *lrs)
     losses: list[float] = []
     best = (float("inf"), pose)
-    for _ in tqdm(range(cfg.iterations), desc="step1 tight fit", disable=not progress, leave=False):
+    for _ in tqdm(range(iterations), desc="step1 tight fit", disable=not progress, leave=False):
         optimizer.zero_grad()
-        loss = proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)
+        loss = proximity_loss(*distances.proximity_terms(params), threshold)
         loss.backward()
         value = float(loss.detach())
         losses.append(value)
         if value < best[0]:
             best = (value, params.pose())
         optimizer.step()
-    final = distances.proximity_value(params.pose(), cfg.proximity_threshold)
+    final = distances.proximity_value(params.pose(), threshold)
     if final < best[0]:
         best = (final, params.pose())
     return best[1], best[0], losses
@@ -90,7 +79,7 @@ def restart_poses(problem: CompositionProblem, pose: Pose, angle: float) -> list
     return starts
 
 
-class _SurfaceSet:
+class SurfaceSet:
     """Posed accessory vertex sets kept so far; tells a new minimum from one already found."""
 
     def __init__(self, local: np.ndarray, tolerance: float) -> None:
@@ -113,32 +102,26 @@ class _SurfaceSet:
         return True
 
 
-def tight_fit(
-    problem: CompositionProblem,
-    pose: Pose,
-    cfg: Step1Config,
-    distances: RigidDistances | None = None,
-    progress: bool = True,
-) -> StageResult:
-    """Run Step 1 from ``pose``; returns the lowest-L_p minimum found, other minima in ``info["alternatives"]``."""
-    distances = distances or RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
-    best_pose, best_value, losses = _descend(pose, cfg, distances, progress)
-    info: dict = {"final_proximity": best_value}
+def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, *, progress: bool = False) -> StageResult:
+    """Run Step 1 from the start pose; returns the lowest-L_p minimum found, the other minima as ``alternatives``."""
+    lrs = (cfg.lr_rotation, cfg.lr_translation, cfg.lr_scale)
+    distances = RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
+    best_pose, best_value, losses = descend(start.required_pose("step1"), cfg.iterations, lrs, cfg.proximity_threshold,
+                                            distances, progress)
     if cfg.restart_angle <= 0 or cfg.restart_iterations <= 0:
-        return StageResult(best_pose, {"proximity": losses}, info)
+        return StageResult(best_pose, {"proximity": losses}, {"final_proximity": best_value})
 
-    restart_cfg = replace(cfg, iterations=cfg.restart_iterations)
     restart_distances = RigidDistances.build(problem, cfg.restart_points, cfg.seed, cfg.proximity_threshold)
     found = []
-    for name, start in tqdm(restart_poses(problem, best_pose, cfg.restart_angle), desc="step1 restarts",
-                            disable=not progress, leave=False):
-        pose_k = _descend(start, restart_cfg, restart_distances, progress=False)[0]
+    for name, restart in tqdm(restart_poses(problem, best_pose, cfg.restart_angle), desc="step1 restarts",
+                              disable=not progress, leave=False):
+        pose_k = descend(restart, cfg.restart_iterations, lrs, cfg.proximity_threshold, restart_distances)[0]
         found.append((name, distances.proximity_value(pose_k, cfg.proximity_threshold), pose_k))
     # R1's basin keeps R1 (fitted on all points; a restart fits a subsample); then each restart, lowest
     # L_p first, is a new minimum if it lies farther than restart_distinct from every one kept
     rng = np.random.default_rng(cfg.seed)
     sample = problem.accessory_vertices[rng.permutation(len(problem.accessory_vertices))[: cfg.restart_points]]
-    kept = _SurfaceSet(sample, cfg.restart_distinct)
+    kept = SurfaceSet(sample, cfg.restart_distinct)
     kept.add(best_pose)
     minima, table = [(best_value, best_pose)], []
     for name, value, pose_k in sorted(found, key=lambda item: item[1]):
@@ -148,8 +131,9 @@ def tight_fit(
             kept.add(pose_k)
             minima.append((value, pose_k))
     minima.sort(key=lambda item: item[0])  # R1: the lowest minimum, as in the paper
-    info.update(final_proximity=minima[0][0], restarts=table,
-                alternatives=[p.to_dict() for _, p in minima[1:]],
-                alternative_proximity=[v for v, _ in minima[1:]])
     log.info("step1: L_p %.4g; %d restarts, %d other minima", minima[0][0], len(found), len(minima) - 1)
-    return StageResult(minima[0][1], {"proximity": losses}, info)
+    return StageResult(
+        minima[0][1], {"proximity": losses}, {"final_proximity": minima[0][0], "other_minima": len(minima) - 1},
+        details={"restarts": table, "alternative_proximity": [v for v, _ in minima[1:]]},
+        alternatives=[p for _, p in minima[1:]],
+    )

@@ -3,7 +3,7 @@
 Start poses are drawn around the Step-1 pose R1: a rotation perturbation e ~ N(0, sigma_rot),
 a scale multiplier s ~ U(s_min, s_max), and a translation split across (t_perp ~ N(0, sigma_perp))
 and along (t_par ~ N(mu_par, sigma_par)) the region's mean normal (or, for a region wrapping a limb,
-its axis; see :func:`meshon.problem._approach_axes`). sigma_rot and sigma_par widen
+its axis; see :func:`meshon.geometry.normalize.approach_axes`). sigma_rot and sigma_par widen
 after each round until n start poses are intersection-free. Each start pose is SLERPed to R1 in
 m timesteps (rotation by SLERP, translation and log-scale linearly); among all intersection-free
 timesteps the tightest one (lowest L_p) is R2. Timesteps are checked in order of increasing L_p
@@ -17,42 +17,20 @@ trajectories towards every Step-1 minimum.
 """
 
 import logging
-from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+from meshon.core.pose import Pose
+from meshon.core.problem import CompositionProblem
+from meshon.core.rotation import axis_angle_to_matrix, slerp
+from meshon.core.stage import StageResult, StageStart
 from meshon.geometry.intersection import IntersectionTest
-from meshon.problem import CompositionProblem
+from meshon.rigid.configs import Step2Config
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.pose import Pose
-from meshon.rigid.result import StageResult
-from meshon.rigid.rotation import axis_angle_to_matrix, slerp
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Step2Config:
-    n_candidates: int  # n intersection-free start poses (paper: 100)
-    timesteps: int  # m SLERP timesteps per trajectory, both ends included (paper: 25)
-    sigma_rotation: float  # initial sigma_rot, radians
-    sigma_perpendicular: float  # sigma_perp, region units
-    mu_parallel: float  # mu_par, region units along the mean region normal
-    sigma_parallel: float  # initial sigma_par, region units
-    scale_min: float  # s_min, multiplier of the Step-1 scale
-    scale_max: float  # s_max
-    widen_factor: float  # sigma_rot and sigma_par grow by this factor after each round
-    samples_per_round: int
-    max_rounds: int
-    proximity_threshold: float  # l of L_p used to rank timesteps, region units
-    loss_points: int | None  # vertices per side used to rank timesteps (None: all)
-    screen_points: int  # vertices per side of a first, cheap ranking of all n x m timesteps
-    screen_keep: int  # timesteps re-ranked with loss_points after screening
-    alternative_targets: int  # how many of Step 1's other minima also get a solve (0: R1 only, the paper)
-    criterion: str  # "exact" (edge crossings + winding numbers) or "barrier" (paper: L_IPC > 0)
-    barrier_h: float  # h of the "barrier" criterion, region units
-    seed: int
 
 
 class IntersectionCriterion:
@@ -116,7 +94,7 @@ def _rank(
     return head + [(int(i), float(rough[i])) for i in rough_order[cfg.screen_keep :]]
 
 
-def _solve_toward(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool) -> tuple[Pose, float, dict]:
+def _solve_toward(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool) -> tuple[Pose, float, dict[str, Any]]:
     """n intersection-free start poses around ``pose1``, SLERPed to it: (tightest free timestep, its L_p, info)."""
     rng = np.random.default_rng(cfg.seed)
     intersects = IntersectionCriterion(problem, cfg)
@@ -166,14 +144,13 @@ def _solve_toward(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, pr
     raise AssertionError("unreachable: every start pose is intersection-free")
 
 
-def trajectory_solve(
-    problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool = True,
-    alternatives: list[Pose] | tuple[Pose, ...] = (),
-) -> StageResult:
+def trajectory_solve(problem: CompositionProblem, start: StageStart, cfg: Step2Config, *,
+                     progress: bool = False) -> StageResult:
     """Run Step 2 towards the Step-1 pose and up to ``cfg.alternative_targets`` of Step 1's other
-    minima (lowest L_p first); returns the tightest intersection-free timestep of them all, and the
-    other targets' ones (tightest first) in ``info["alternatives"]``."""
-    others = list(alternatives[: cfg.alternative_targets])
+    minima (``start.alternatives``, lowest L_p first); returns the tightest intersection-free timestep
+    of them all, and the other targets' ones (tightest first) as ``alternatives``."""
+    pose1 = start.required_pose("step2")
+    others = list(start.alternatives[: cfg.alternative_targets])
     solves = {0: _solve_toward(problem, pose1, cfg, progress)}  # target index -> (pose, L_p, info)
     for k, target in enumerate(tqdm(others, desc="step2 other Step-1 minima", disable=not progress, leave=False), 1):
         try:
@@ -182,12 +159,13 @@ def trajectory_solve(
             log.warning("step2: Step-1 minimum %d of %d dropped: %s", k, len(others), error)
     order = sorted(solves, key=lambda k: solves[k][1])
     chosen = order[0]
-    pose, score, info = solves[chosen]
-    ranked = info.pop("ranked_proximity")
+    pose, score, metrics = solves[chosen]
+    ranked = metrics.pop("ranked_proximity")
+    details: dict[str, Any] = {}
     if others:  # the other targets' results are intersection-free starts for Step 3 too
-        info.update(targets=1 + len(others), chosen_target=chosen,
-                    target_proximity=[solves[k][1] if k in solves else None for k in range(1 + len(others))],
-                    alternatives=[solves[k][0].to_dict() for k in order[1:]])
+        metrics.update(targets=1 + len(others), chosen_target=chosen)
+        details["target_proximity"] = [solves[k][1] if k in solves else None for k in range(1 + len(others))]
     log.info("step2: target %d of %d, trajectory %d timestep %d/%d, L_p %.4g", chosen, 1 + len(others),
-             info["chosen_trajectory"], info["chosen_timestep"], cfg.timesteps - 1, score)
-    return StageResult(pose, {"ranked_proximity": ranked}, info)
+             metrics["chosen_trajectory"], metrics["chosen_timestep"], cfg.timesteps - 1, score)
+    return StageResult(pose, {"ranked_proximity": ranked}, metrics, details=details,
+                       alternatives=[solves[k][0] for k in order[1:]] if others else [])

@@ -1,0 +1,64 @@
+"""The configuration of Step 4 (``conf/step4``), apart from its code so that checking it imports no numerical library.
+
+Lengths in region units; E in MeshOn stiffness units (about kPa, see ``conf/step4/default.yaml``).
+"""
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from meshon.core.errors import require
+
+
+def check_material(young: Any, poisson: Any, where: str) -> tuple[float, float]:
+    """(E, nu) as floats when E is finite and positive and -1 < nu < 0.5; else a ValueError naming ``where``."""
+    try:
+        e, nu = float(young), float(poisson)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: E and nu must be numbers, got E={young!r}, nu={poisson!r}") from None
+    if not (math.isfinite(e) and e > 0):
+        raise ValueError(f"{where}: Young's modulus E must be finite and positive, got {young!r}")
+    if not -1.0 < nu < 0.5:
+        raise ValueError(f"{where}: Poisson's ratio nu must lie in (-1, 0.5), got {poisson!r}")
+    return e, nu
+
+
+@dataclass(frozen=True)
+class Step4Config:
+    iterations: int
+    lr: float  # Adam on the Jacobian entries
+    proximity_threshold: float  # l, region units (paper: 0.01)
+    barrier_h: float  # h, region units (paper: 0.01)
+    proximity_weight: float  # w_p
+    barrier_weight: float  # kappa
+    elastic_weight: float  # lambda_e (on the neo-Hookean membrane and the bending energy)
+    thickness: float  # shell thickness t of the bending energy, region units (0: membrane only)
+    sds_weight: float  # lambda_SDS (0: no diffusion guidance)
+    rebuild_every: int  # iterations between rebuilds of the accessory distance structure (paper: 20)
+    ipc_margin: float  # base faces this close to the accessory enter the collision mesh, region units
+    min_separation: float  # accepted steps keep the accessory this far from the base, region units
+    ccd_fraction: float  # a step is cut to this fraction of the collision-free step size
+    max_backtracks: int
+    area_floor: float  # faces below this fraction of the mean area are zero-area: no weight in the solve, a tiny rest shape in E_NH
+    min_young: float  # E is clamped at this (paper: 1000)
+    default_material: str
+    materials: dict[str, dict[str, float]]
+
+    def __post_init__(self) -> None:
+        for name in ("lr", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
+            require(getattr(self, name) > 0, f"step4.{name} must be positive, got {getattr(self, name)}")
+        for name in ("iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness", "sds_weight",
+                     "max_backtracks", "area_floor"):
+            require(getattr(self, name) >= 0, f"step4.{name} must be >= 0, got {getattr(self, name)}")
+        require(self.rebuild_every >= 1, f"step4.rebuild_every must be at least 1, got {self.rebuild_every}")
+        require(0 < self.ccd_fraction <= 1, f"step4.ccd_fraction must lie in (0, 1], got {self.ccd_fraction}")
+        require(self.ipc_margin > self.barrier_h,
+                f"step4.ipc_margin ({self.ipc_margin}) must exceed step4.barrier_h ({self.barrier_h})")
+        require(self.min_separation < self.barrier_h,
+                f"step4.min_separation ({self.min_separation}) must be below step4.barrier_h ({self.barrier_h})")
+        require(self.default_material in self.materials,
+                f"step4.default_material {self.default_material!r} is not in step4.materials ({sorted(self.materials)})")
+        for name, entry in self.materials.items():
+            require(isinstance(entry, dict) and {"E", "nu"} <= set(entry),
+                    f"step4.materials.{name} needs E and nu, got {entry!r}")
+            check_material(entry["E"], entry["nu"], f"step4.materials.{name}")

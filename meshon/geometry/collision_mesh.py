@@ -1,0 +1,91 @@
+"""The accessory and base faces that can reach each other, as one ipctk collision mesh.
+
+Both the IPC barrier and the continuous collision check only need the faces of either mesh
+near the other. A face enters when a conservative lower bound of its distance to the other mesh
+(the distance of its nearest corner minus its longest edge) is below ``reach``. As long as no
+accessory vertex has moved more than ``reach`` from where it was at the last build, and the
+accessory moves along straight lines (points of its edges and faces then move no farther than
+its vertices), no excluded face can be touched: the mesh is exact for contacts and crossings.
+Base-base and accessory-accessory pairs are filtered out (self-contact is not our business).
+"""
+
+import igl
+import ipctk
+import numpy as np
+
+from meshon.core.problem import CompositionProblem
+from meshon.geometry.accessory import AccessorySurface
+
+
+class LocalCollisionMesh:
+    """Accessory and base faces near each other; rebuilt when the accessory leaves the covered neighbourhood."""
+
+    def __init__(self, problem: CompositionProblem, reach: float) -> None:
+        self.problem = problem
+        self.reach = reach  # region units
+        tris = problem.base_vertices[problem.base_faces]  # (Fb, 3, 3)
+        self._tri_lo, self._tri_hi = tris.min(axis=1), tris.max(axis=1)  # (Fb, 3) face boxes
+        self._longest_edge = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)  # (Fb,)
+        self.built_at: np.ndarray | None = None  # (Va, 3) accessory positions at the last build
+        self.built_reach = reach
+        self.builds = 0
+
+    def displacement(self, world: np.ndarray) -> float:
+        """Largest distance of an accessory vertex from its position at the last build (inf if none)."""
+        if self.built_at is None or len(world) != len(self.built_at):
+            return float("inf")
+        return float(np.linalg.norm(world - self.built_at, axis=1).max())
+
+    def build(self, world: np.ndarray, faces: np.ndarray, surface: AccessorySurface, reach: float | None = None) -> None:
+        """Rebuild around accessory positions ``world`` (Va, 3) with faces ``faces`` (Fa, 3); ``surface`` is the accessory there."""
+        problem = self.problem
+        reach = self.reach if reach is None else reach
+        lo, hi = world.min(axis=0) - reach, world.max(axis=0) + reach
+        in_box = np.flatnonzero(np.all(self._tri_hi >= lo, axis=1) & np.all(self._tri_lo <= hi, axis=1))
+        vertex_ids = np.unique(problem.base_faces[in_box])
+        gap = np.full(len(problem.base_vertices), np.inf)
+        if len(vertex_ids):
+            gap[vertex_ids] = surface.distance(problem.base_vertices[vertex_ids])
+        face_gap = gap[problem.base_faces[in_box]].min(axis=1) - self._longest_edge[in_box]  # lower bound
+        near_faces = problem.base_faces[in_box[face_gap < reach]]
+        ids, local_faces = np.unique(near_faces, return_inverse=True)
+        self.base_points = problem.base_vertices[ids]  # (Nb, 3)
+        self.n_base = len(ids)
+        acc_faces = faces[_proper(faces)]
+        acc_tris = world[acc_faces]  # (Fa, 3, 3)
+        acc_gap = problem.base_bvh.distance(world)  # (Va,) to the whole base
+        acc_edge = np.linalg.norm(acc_tris - np.roll(acc_tris, 1, axis=1), axis=2).max(axis=1)
+        acc_faces = acc_faces[acc_gap[acc_faces].min(axis=1) - acc_edge < reach]  # the accessory's near side
+        self.acc_ids, acc_local = np.unique(acc_faces, return_inverse=True)  # (Na',) accessory vertices used
+        self.built_at = world.copy()
+        self.built_reach = reach
+        self.builds += 1
+        if len(acc_faces) == 0 or self.n_base == 0:
+            self.mesh = None  # nothing can meet while the accessory stays within reach of here
+            return
+        all_faces = np.vstack([local_faces.reshape(-1, 3), acc_local.reshape(-1, 3) + self.n_base]).astype(np.int32)
+        all_faces = all_faces[_proper(all_faces)]  # a face with a repeated index has no edges of its own
+        edges = igl.edges(all_faces.astype(np.int64)).astype(np.int32)
+        rest = np.vstack([self.base_points, world[self.acc_ids]])
+        self.mesh = ipctk.CollisionMesh(rest, edges, all_faces)
+        patches = np.concatenate([np.zeros(self.n_base, np.int32), np.ones(len(self.acc_ids), np.int32)])
+        self.mesh.can_collide = ipctk.make_vertex_patches_filter(patches)
+        # broad phase once per build: a pair that can meet while the accessory stays within reach of
+        # these positions is within reach now, so boxes inflated by reach hold every such pair
+        self.candidates = ipctk.Candidates()
+        self.candidates.build(self.mesh, np.asfortranarray(rest), reach)
+
+    def vertices(self, world: np.ndarray) -> np.ndarray:
+        """All collision-mesh vertices (Nb + Na', 3), Fortran order, for accessory positions ``world`` (Va, 3)."""
+        return np.asfortranarray(np.vstack([self.base_points, world[self.acc_ids]]))
+
+    def accessory_gradient(self, grad: np.ndarray, n_accessory: int) -> np.ndarray:
+        """A collision-mesh gradient (Nb + Na', 3) as the gradient (Va, 3) of all accessory vertices."""
+        out = np.zeros((n_accessory, 3))
+        out[self.acc_ids] = grad[self.n_base :]
+        return out
+
+
+def _proper(faces: np.ndarray) -> np.ndarray:
+    """Mask (F,) of faces with three distinct vertex indices."""
+    return (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])

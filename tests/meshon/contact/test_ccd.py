@@ -1,0 +1,68 @@
+"""Continuous collision detection: a step through a thin surface is stopped, a free step is not."""
+
+import numpy as np
+import trimesh
+import trimesh.transformations as tt
+
+from meshon.contact.ccd import ContinuousCollision
+from meshon.geometry.accessory import PosedAccessory
+from meshon.geometry.intersection import IntersectionTest
+from tests.conftest import problem_of, sheet
+
+
+def _box_over_sheet(height: float = 0.05):
+    base = sheet()
+    box = trimesh.creation.box([0.1, 0.1, 0.02])
+    box.apply_translation([0.0, 0.0, height])  # bottom at height - 0.01
+    region = np.flatnonzero(np.linalg.norm(base.triangles_center[:, :2], axis=1) < 0.15)
+    return problem_of(base, box, region)
+
+
+def _motion(problem, offset):
+    """(start, end, surface at the start, end pose) of the accessory translated by ``offset`` (file units)."""
+    start_pose = problem.frames.matrix_to_pose(np.eye(4))
+    end_pose = problem.frames.matrix_to_pose(tt.translation_matrix(offset))
+    start = start_pose.apply(problem.accessory_vertices)
+    end = end_pose.apply(problem.accessory_vertices)
+    return start, end, PosedAccessory(problem, start_pose), end_pose
+
+
+def test_step_through_a_thin_sheet_is_stopped():
+    problem = _box_over_sheet()
+    start, end, distance, end_pose = _motion(problem, [0.0, 0.0, -0.1])  # lands 0.05 below the sheet
+    assert not IntersectionTest(problem).intersects(end_pose)  # the end pose alone looks fine
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4)
+    assert not ccd.step_is_free(start, end, problem.accessory_faces, distance)
+    t = ccd.stepsize(start, end, problem.accessory_faces, distance)
+    assert 0.3 < t < 0.4  # the box's bottom (0.04 above the sheet) meets it at t = 0.4
+
+
+def test_free_step_passes_and_is_not_shortened():
+    problem = _box_over_sheet()
+    start, end, distance, _ = _motion(problem, [0.3, -0.2, 0.02])
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4)
+    assert ccd.step_is_free(start, end, problem.accessory_faces, distance)
+    assert ccd.stepsize(start, end, problem.accessory_faces, distance) == 1.0
+    assert ccd.local.builds == 1  # a step longer than the reach rebuilds once around its start
+
+
+def test_start_closer_than_min_distance_may_move_away_but_not_closer():
+    problem = _box_over_sheet(height=0.01 + 2e-5)  # 2e-5 file units above the sheet
+    gap = 2e-5 / problem.frames.region_diagonal  # region units, below min_distance
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=10 * gap)
+    start, up, distance, _ = _motion(problem, [0.0, 0.0, 1e-3])
+    assert ccd.step_is_free(start, up, problem.accessory_faces, distance)
+    _, down, _, _ = _motion(problem, [0.0, 0.0, -1.5e-5])  # to a quarter of the gap
+    assert not ccd.step_is_free(start, down, problem.accessory_faces, distance)
+
+
+def test_edge_sweeping_across_an_edge_is_caught():
+    """A bar swept sideways over another bar's edge: no vertex ever reaches a face, only edges cross."""
+    base = trimesh.creation.box([4.0, 0.2, 0.2])  # along x
+    bar = trimesh.creation.box([0.2, 4.0, 0.2])  # along y, above the base
+    bar.apply_translation([0.0, 0.0, 0.25])
+    problem = problem_of(base, bar)
+    start, end, distance, end_pose = _motion(problem, [0.0, 0.0, -0.5])  # straight through it and out below
+    assert not IntersectionTest(problem).intersects(end_pose)
+    ccd = ContinuousCollision(problem, reach=0.05, min_distance=1e-4)
+    assert not ccd.step_is_free(start, end, problem.accessory_faces, distance)

@@ -1,0 +1,59 @@
+"""The IPC barrier's torch function: its gradient is the true derivative, and its force pushes off with the paper's strength."""
+
+import numpy as np
+import torch
+import trimesh
+
+from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.geometry.accessory import DeformedAccessory
+from meshon.losses.barrier import barrier
+from tests.conftest import problem_of
+
+
+def _tip_over_a_face(gap: float):
+    """A coarse sheet (two big triangles) and a tetrahedron whose tip is ``gap`` above a face's interior."""
+    base = trimesh.Trimesh([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], [[0, 1, 2], [0, 2, 3]])
+    tip = np.array([0.8, -0.4, gap])  # inside face 0, far from every edge
+    tet = trimesh.Trimesh(np.vstack([tip, tip + [[0.3, 0, 0.5], [-0.2, 0.25, 0.5], [-0.2, -0.25, 0.5]]]),
+                          [[0, 2, 1], [0, 3, 2], [0, 1, 3], [1, 2, 3]])
+    problem = problem_of(base, tet)
+    x = problem.frames.matrix_to_pose(np.eye(4)).apply(problem.accessory_vertices)  # base frame, region units
+    return problem, x
+
+
+def test_gradient_matches_finite_differences():
+    problem, x = _tip_over_a_face(0.0)
+    h = 0.05
+    x = x + np.array([0.0, 0.0, 0.4 * h])  # the tip 0.4 h above the sheet
+    potential = IPCBarrier(problem, h, 2 * h)
+    faces = problem.accessory_faces
+    xt = torch.tensor(x, requires_grad=True)
+
+    def value(points: torch.Tensor) -> torch.Tensor:
+        return potential(points, DeformedAccessory(points.detach().numpy(), faces))
+
+    assert float(value(xt)) > 0  # a contact is active: the check cannot pass on zeros
+    assert torch.autograd.gradcheck(value, (xt,), eps=1e-7, atol=1e-5, rtol=1e-4)
+
+
+def test_force_pushes_the_tip_off_with_the_papers_near_contact_strength():
+    problem, x = _tip_over_a_face(0.0)
+    h = 0.05
+    ratios = []
+    for d in (0.5 * h, 0.1 * h, 0.02 * h):
+        moved = x + np.array([0.0, 0.0, d])
+        potential = IPCBarrier(problem, h, 2 * h)
+        xt = torch.tensor(moved, requires_grad=True)
+        potential(xt, DeformedAccessory(moved, problem.accessory_faces)).backward()
+        force = -xt.grad.numpy()
+        assert force[0, 2] > 0 and np.allclose(force[0, :2], 0, atol=1e-9 * abs(force[0, 2]))  # straight up, on the tip
+        assert np.allclose(force[1:], 0)  # the other vertices are out of reach
+        # exact derivative of b(d^2, h^2) / (2 h^2) in d ...
+        s, hh = d * d, h * h
+        exact = (-2 * (s - hh) * np.log(s / hh) - (s - hh) ** 2 / s) * 2 * d / (2 * hh)
+        assert np.isclose(force[0, 2], -exact, rtol=1e-6)
+        # ... which approaches the paper's b_h'(d) ~ -h^2 / d as the tip comes close
+        dd = torch.tensor(d, dtype=torch.float64, requires_grad=True)
+        barrier(dd, h).backward()
+        ratios.append(force[0, 2] / -float(dd.grad))
+    assert abs(ratios[-1] - 1) < 0.1 and abs(ratios[-1] - 1) < abs(ratios[0] - 1)

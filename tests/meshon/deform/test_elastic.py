@@ -1,0 +1,80 @@
+"""Step 4 end to end on small shells: a soft ring hugs its finger, bending keeps a shell smooth, nothing crosses."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from evaluation.independent_check import ipc_intersects, vertices_inside
+from meshon.core.pose import Pose
+from meshon.core.stage import StageStart
+from meshon.deform.bending import BendingRest, bending_energy, dihedral_change
+from meshon.deform.config import Step4Config
+from meshon.deform.elastic import elastic_deform
+from meshon.geometry.normalize import deformed_problem
+from meshon.metrics import pose_metrics
+from tests.conftest import problem_of
+
+
+def _loose_ring():
+    """A torus ring 0.13 wider than its capsule finger, region = the finger under it."""
+    finger = trimesh.creation.capsule(height=6.0, radius=1.0, count=[32, 16])
+    v, f = trimesh.remesh.subdivide_to_size(finger.vertices, finger.faces, max_edge=0.3)
+    finger = trimesh.Trimesh(v, f)
+    ring = trimesh.creation.torus(major_radius=1.35, minor_radius=0.22, major_sections=48, minor_sections=12)
+    region = np.flatnonzero(np.abs(finger.triangles_center[:, 2]) < 0.45)
+    problem = problem_of(finger, ring, region)
+    return problem, problem.frames.matrix_to_pose(np.eye(4))
+
+
+def test_a_soft_shell_does_not_crumple_onto_the_base(cfg):
+    """An open dome over a smaller ellipsoid, pulled by the proximity loss: bending keeps it smooth."""
+    head = trimesh.creation.icosphere(3, 1.0)
+    head.vertices *= [1.0, 0.8, 1.0]
+    dome = trimesh.creation.icosphere(3, 1.15)
+    keep = dome.triangles_center[:, 1] > 0.1
+    dome = trimesh.Trimesh(dome.vertices, dome.faces[keep])
+    dome.remove_unreferenced_vertices()
+    region = np.flatnonzero(head.triangles_center[:, 1] > 0.3)
+    problem = problem_of(head, dome, region, material={"E": 1e3, "nu": 0.3})
+    pose = problem.frames.matrix_to_pose(np.eye(4))
+    results = {t: elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "iterations": 60,
+                                                                           "thickness": t}))
+               for t in (0.0, 0.1)}
+    rest = pose.apply(problem.accessory_vertices)
+    hinge_rest = BendingRest(rest, problem.accessory_faces, 1e-12)
+    curvature_change, sharpest_fold = {}, {}
+    for t, result in results.items():
+        x = torch.as_tensor(result.vertices)
+        curvature_change[t] = float(bending_energy(x, hinge_rest, 1.0, 0.0, 1.0))
+        sharpest_fold[t] = float(dihedral_change(x, hinge_rest).abs().max())
+        assert pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())["intersection_free"]
+    # with the shell's bending rigidity: far less change of curvature and no sharp fold
+    assert curvature_change[0.1] < 0.5 * curvature_change[0.0]
+    assert sharpest_fold[0.1] < 0.5 * sharpest_fold[0.0]
+
+
+def test_soft_ring_hugs_the_finger_and_a_stiff_one_does_not(cfg):
+    problem, pose = _loose_ring()
+    config = Step4Config(**{**cfg["step4"], "iterations": 80})
+    results = {e: elastic_deform(replace(problem, accessory_material={"E": e, "nu": 0.3}), StageStart(pose), config)
+               for e in (1e3, 1e6)}
+    soft, stiff = results[1e3], results[1e6]
+    assert stiff.metrics["strain_max"] < 0.2 * soft.metrics["strain_max"]
+    assert soft.metrics["young"] == 1e3 and soft.metrics["material_source"] == "given numbers"
+    before = pose_metrics(problem, pose)["region_gap_median"]
+    for result in results.values():
+        metrics = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())
+        assert metrics["intersection_free"]
+        assert not ipc_intersects(problem.base_vertices, problem.base_faces, result.vertices, problem.accessory_faces)
+        assert not vertices_inside(problem.base_vertices, problem.base_faces, result.vertices).any()
+    soft_gap = pose_metrics(deformed_problem(problem, soft.vertices), Pose.identity())["region_gap_median"]
+    assert soft_gap < 0.7 * before
+
+
+def test_sds_weight_without_a_guidance_model_is_a_clear_error(cfg):
+    problem, pose = _loose_ring()
+    with pytest.raises(ValueError, match="SDS guidance"):
+        elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "sds_weight": 1.0}))
