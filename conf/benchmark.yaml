@@ -31,6 +31,3 @@ hydra:
   sweep:
     dir: multirun/benchmark/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}
     subdir: ${hydra.job.num}
-  callbacks:
-    aggregate:
-      _target_: flows.sweep.AggregateSweep   # on --multirun: sweep_results.csv + sweep_summary.md in the sweep dir

@@ -34,11 +34,13 @@ from prefect.settings import PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_setti
 from tqdm import tqdm
 
 from evaluation.names import BASELINES, SCORES
-from flows.compose import EXAMPLES, REPO, check_output_dir
+from flows.command import one_line, run_command
+from flows.compose import EXAMPLES, REPO
 from flows.config import register_configs, to_plain
 from flows.plan import PlannedStage, ablation_plan, example_entry
 from flows.runners import make_task_runner
 from flows.runtime import server_settings
+from flows.validate import validate_inputs
 from meshon.core.certificate import POSE_METRICS
 from meshon.core.errors import InputError
 from meshon.io.atomic import write_json
@@ -47,6 +49,7 @@ from tasks.baseline import baseline_task
 from tasks.evaluate import evaluate_result, evaluation_is_complete, prompt_text
 from tasks.export import export_outputs
 from tasks.stage import record_is_complete
+from tasks.store import computed_here
 
 log = logging.getLogger("meshon.flows")
 
@@ -96,7 +99,10 @@ class Runs:
                 args = [a.result() if hasattr(a, "wait") else a for a in call["args"]]
                 state = _finished(call["task"].with_options(refresh_cache=True).submit(*args))
             if state.is_completed():
-                call["result"], call["cached"], call["error"] = state.result(), state.name == "Cached", None
+                result = state.result()
+                reused = state.name == "Cached" or (isinstance(result, dict) and "computed_by" in result
+                                                    and not computed_here(result))
+                call["result"], call["cached"], call["error"] = result, reused, None
             else:
                 call["result"], call["cached"], call["error"] = None, False, _reason(state)
         return call["result"], call["cached"], call["error"]
@@ -112,10 +118,8 @@ def _reason(state: Any) -> str:
     try:
         state.result()
     except Exception as error:  # noqa: BLE001 - any failure of the task is reported, not raised
-        text = f"{type(error).__name__}: {error}"
-    else:
-        text = state.message or state.name
-    return " ".join(text.split()).replace("|", "/")
+        return one_line(error)
+    return " ".join((state.message or state.name).split()).replace("|", "/")
 
 
 def _chain_keys(name: str, plan: list[PlannedStage]) -> list[tuple]:
@@ -262,8 +266,8 @@ def write_results(rows: list[dict], out: Path) -> Any:
 
 
 def run_benchmark(example_dirs: list[Path], cfg: dict, output_dir: Path, server: EarlyServer | None = None) -> list[dict]:
-    """Run the flow with the configured task runner; Prefect's cache records under ``cfg['store_dir']``."""
-    check_output_dir(output_dir)
+    """Check every input, then run the flow with the configured task runner; Prefect's cache records under ``cfg['store_dir']``."""
+    validate_inputs([read_example_spec(d) for d in example_dirs], cfg, output_dir)
     store = Path(cfg["store_dir"]).resolve()
     configured = benchmark.with_options(task_runner=make_task_runner(cfg["task_runner"]))
     settings: dict[Any, str] = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings(server)}
@@ -274,10 +278,13 @@ def run_benchmark(example_dirs: list[Path], cfg: dict, output_dir: Path, server:
 @hydra.main(config_path="../conf", config_name="benchmark", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
 
-    example_dirs = read_dataset(cfg.dataset, cfg.dataset_file)
-    output_dir = Path(cfg.output_dir or HydraConfig.get().runtime.output_dir)
-    run_benchmark(example_dirs, to_plain(cfg), output_dir, EARLY_SERVER)
+    hydra_cfg = HydraConfig.get()
+    output_dir = Path(cfg.output_dir or hydra_cfg.runtime.output_dir)
+    run_command(lambda: run_benchmark(read_dataset(cfg.dataset, cfg.dataset_file), to_plain(cfg), output_dir,
+                                      EARLY_SERVER),
+                Path(hydra_cfg.runtime.output_dir), hydra_cfg.mode == RunMode.MULTIRUN)
 
 
 if __name__ == "__main__":

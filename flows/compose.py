@@ -22,12 +22,15 @@ from omegaconf import DictConfig
 from prefect import flow
 from prefect.settings import PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
 
+from flows.command import run_command
 from flows.config import register_configs, to_plain
 from flows.plan import PlannedStage, compose_plan, example_entry, run_planned
 from flows.runtime import server_settings
+from flows.validate import validate_inputs
 from meshon.core.errors import InputError
 from meshon.io.example import read_example_spec
 from tasks.export import export_outputs
+from tasks.store import computed_here
 
 log = logging.getLogger("meshon.flows")
 
@@ -64,42 +67,39 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
     for stage in plan:
         record, was_cached = run_planned(stage, example, upstream, store, cfg["progress"])
         name = stage.task.spec.name
-        records[name], cached[name] = record, was_cached
-        log.info("%s: %s in %.1f s", name, "cached" if was_cached else "ran", record["seconds"])
+        records[name], cached[name] = record, was_cached or not computed_here(record)
+        log.info("%s: %s in %.1f s", name, "cached" if cached[name] else "ran", record["seconds"])
         upstream = record
     return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic)
 
 
-def check_output_dir(output_dir: Path) -> None:
-    """Refuse an output folder that cannot be written, before any stage runs rather than after."""
-    for path in (output_dir, *output_dir.parents):
-        if path.exists():
-            if not path.is_dir():
-                raise InputError(f"output_dir={output_dir}: {path} exists and is not a folder")
-            return
-
-
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path, server: EarlyServer | None = None) -> dict:
-    """Run the flow with Prefect's result store (the cache records) under ``cfg['store_dir']``."""
-    check_output_dir(output_dir)
+    """Check every input, then run the flow with Prefect's result store (the cache records) under ``cfg['store_dir']``."""
+    validate_inputs([read_example_spec(example_dir)], cfg, output_dir)
     store = Path(cfg["store_dir"]).resolve()
     settings: dict[Any, str] = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings(server)}
     with temporary_settings(updates=settings):
         return compose(str(example_dir), {**cfg, "store_dir": str(store)}, str(output_dir.resolve()))
 
 
-@hydra.main(config_path="../conf", config_name="compose", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
-
+def _job(cfg: DictConfig, output_dir: Path) -> None:
     example_dir = resolve_example_dir(cfg.example, cfg.example_dir)
-    output_dir = cfg.output_dir or HydraConfig.get().runtime.output_dir
-    metrics = run_compose(example_dir, to_plain(cfg), Path(output_dir), EARLY_SERVER)
+    metrics = run_compose(example_dir, to_plain(cfg), output_dir, EARLY_SERVER)
     overall = metrics["overall"]
     log.info(
         "wrote %s: intersection_free=%s region_gap_median=%.4g (%.1f s)",
         output_dir, overall["intersection_free"], overall["region_gap_median"], overall["seconds"],
     )
+
+
+@hydra.main(config_path="../conf", config_name="compose", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hydra_cfg = HydraConfig.get()
+    output_dir = Path(cfg.output_dir or hydra_cfg.runtime.output_dir)
+    run_command(lambda: _job(cfg, output_dir), Path(hydra_cfg.runtime.output_dir), hydra_cfg.mode == RunMode.MULTIRUN)
 
 
 if __name__ == "__main__":

@@ -16,8 +16,9 @@ from prefect import task
 
 from evaluation.names import SCORES
 from meshon import code_version
-from meshon.io.atomic import write_json
+from meshon.io.atomic import atomic_directory, remove_temporaries, write_json
 from tasks.stage import load_problem
+from tasks.store import key_lock, provenance
 
 RECORD = "evaluation.json"
 SEMANTIC_MODELS = ("clip", "clip_iqa", "vqa")
@@ -71,13 +72,23 @@ def result_geometry(record: dict, loaded: Any) -> Any:
 @task(name="evaluate", cache_key_fn=_cache_key, persist_result=True, result_serializer="json")
 def evaluate_result(example: dict, record: dict, text: str, cfg: dict, store: str) -> dict:
     """Render the result (base + fitted accessory, grey, ``cfg.render.views`` views) and score the renders."""
+
+    key = evaluation_key(record, cfg, text)
+    out = Path(store) / "evaluations" / key
+    with key_lock(store, "evaluations", "evaluate", key):
+        if (out / RECORD).is_file():  # computed meanwhile by another process on the same store
+            return json.loads((out / RECORD).read_text())
+        remove_temporaries(out)
+        with atomic_directory(out) as folder:
+            return _evaluate(example, record, text, cfg, key, out, folder)
+
+
+def _evaluate(example: dict, record: dict, text: str, cfg: dict, key: str, out: Path, folder: Path) -> dict:
     from evaluation.semantic import semantic_scores
     from meshon.io.images import save_png
     from meshon.render.config import RenderConfig
     from meshon.render.raycast import render_views
 
-    key = evaluation_key(record, cfg, text)
-    out = Path(store) / "evaluations" / key
     _, loaded = load_problem(example)
     tic = time.perf_counter()
     render = {**cfg["render"], "up": tuple(cfg["render"]["up"]), "front": tuple(cfg["render"]["front"]),
@@ -86,7 +97,9 @@ def evaluate_result(example: dict, record: dict, text: str, cfg: dict, store: st
         [(loaded.base.vertices, loaded.base.faces), (result_geometry(record, loaded), loaded.accessory.faces)],
         RenderConfig(**render),
     )
-    renders = [str(save_png(image, out / f"view_{k}.png")) for k, image in enumerate(images)]
+    for k, image in enumerate(images):
+        save_png(image, folder / f"view_{k}.png")
+    renders = [str(out / f"view_{k}.png") for k in range(len(images))]
     render_seconds = time.perf_counter() - tic
     scores = semantic_scores(images, text, cfg["semantic"]) if cfg["semantic"]["enabled"] else {
         "notes": {name: "not computed: semantic scores disabled in config" for name in SCORES}
@@ -100,8 +113,9 @@ def evaluate_result(example: dict, record: dict, text: str, cfg: dict, store: st
         "scores": scores,
         "render_seconds": render_seconds,
         "seconds": time.perf_counter() - tic,
+        "computed_by": provenance(),
     }
-    write_json(out / RECORD, evaluation)
+    write_json(folder / RECORD, evaluation)
     return evaluation
 
 

@@ -1,6 +1,5 @@
 """Writing the output folder contract from the stage records (not cached: it is only file copies)."""
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -8,7 +7,8 @@ from prefect import task
 
 from meshon.core.certificate import LENGTH_UNIT, POSE_METRICS
 from meshon.core.frames import apply_matrix
-from meshon.io.atomic import write_json
+from meshon.io.assets import copy_assets
+from meshon.io.atomic import copy_file, write_json
 from meshon.io.example import load_example
 from meshon.io.export import write_composition
 
@@ -25,10 +25,12 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     loaded = load_example(example["dir"])
     final = list(records.values())[-1]
     suffix = loaded.accessory.path.suffix.lower()
-    for name, record in records.items():
-        shutil.copytree(record["dir"], out / "stages" / name, dirs_exist_ok=True)
-    fitted = out / f"fitted_accessory{suffix}"
-    shutil.copyfile(Path(final["dir"]) / f"fitted_accessory{suffix}", fitted)
+    for name, record in records.items():  # every file atomically: a reader never sees a half-copied one
+        source = Path(record["dir"])
+        for path in sorted(p for p in source.rglob("*") if p.is_file()):
+            copy_file(path, out / "stages" / name / path.relative_to(source))
+    copy_file(Path(final["dir"]) / f"fitted_accessory{suffix}", out / f"fitted_accessory{suffix}")
+    copy_assets(loaded.accessory.path, out)  # an OBJ's material library and textures, beside it
     acc = loaded.accessory
     if final.get("vertices"):  # a deformed accessory (Step 4)
         fitted_vertices = np.load(final["vertices"])

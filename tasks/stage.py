@@ -1,10 +1,11 @@
-"""What every stage task shares: cache keys, the store layout and the stage record.
+"""What every stage task shares: cache keys, the stage's artifacts and its record.
 
 Cache key of a stage = sha256(stage name, content hash of the example's files and the
 ``region`` settings, the upstream stage's key, the stage's own config section, what it does with
 an intersecting start, the meshon code hash, the task wrappers' hash). So a re-run reuses every
 unchanged stage, and a change to ``step3.*`` re-runs Step 3 and what follows it only. Artifacts
-live in ``<store>/stages/<stage>/<key>/``; Prefect's cache records (small JSON) in ``<store>/prefect``.
+live in ``<store>/stages/<stage>/<key>/`` (written as one folder, under the key's lock: see
+:mod:`tasks.store`); Prefect's cache records (small JSON) in ``<store>/prefect``.
 """
 
 import functools
@@ -19,9 +20,10 @@ from prefect import Task, task
 
 from meshon.core.stage import StageRecord
 from meshon.core.version import code_version
-from meshon.io.atomic import write_json
+from meshon.io.atomic import atomic_directory, remove_temporaries, write_json
 from meshon.io.example import load_example
 from meshon.pipeline import OnIntersectingStart, StageSpec
+from tasks.store import key_lock, provenance
 
 # torch, Open3D and ipctk are imported only when a stage really runs (inside the functions below),
 # so a fully cached flow run starts in a few seconds.
@@ -79,7 +81,24 @@ def load_problem(example: dict) -> tuple[Any, Any]:
 
 def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,
               on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> dict:
-    """Run one stage from the upstream record, write its artifacts atomically and return its record (as a dict).
+    """Run one stage from the upstream record (or read the record another process computed); return it as a dict."""
+    key = stage_key(spec.name, example, upstream, cfg, on_intersecting_start)
+    out = Path(store) / "stages" / spec.name / key
+    with key_lock(store, "stages", spec.name, key):
+        if (out / RECORD).is_file():  # computed meanwhile by another process on the same store
+            log.info("%s: computed by another run, reused from %s", spec.name, out)
+            return json.loads((out / RECORD).read_text())
+        remove_temporaries(out)  # left by a run that was killed while writing it
+        with atomic_directory(out) as folder:
+            record = _compute(spec, example, upstream, cfg, key, out, folder, on_intersecting_start, progress)
+    log.info("%s: %.1f s, intersection-free %s, region gap median %.4g", spec.name, record["seconds"],
+             record["metrics"]["intersection_free"], record["metrics"]["region_gap_median"])
+    return record
+
+
+def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, key: str, out: Path, folder: Path,
+             on_intersecting_start: OnIntersectingStart, progress: bool) -> dict:
+    """Solve the stage and write its artifacts into ``folder`` (published later as ``out``); its record.
 
     A result with ``vertices`` (a deformed accessory, Step 4) is written and measured as that shape.
     """
@@ -87,14 +106,13 @@ def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, 
 
     from meshon.core.pose import Pose
     from meshon.geometry.normalize import deformed_problem
+    from meshon.io.assets import copy_assets
     from meshon.io.atomic import atomic_write
     from meshon.io.export import write_deformed_accessory, write_fitted_accessory
     from meshon.metrics import pose_metrics
     from meshon.pipeline import next_start
     from meshon.pipeline import run_stage as solve_stage
 
-    key = stage_key(spec.name, example, upstream, cfg, on_intersecting_start)
-    out = Path(store) / "stages" / spec.name / key
     problem, loaded = load_problem(example)
     start = next_start(spec, StageRecord.from_dict(upstream) if upstream else None)
     tic = time.perf_counter()
@@ -103,27 +121,27 @@ def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, 
     seconds = time.perf_counter() - tic
     matrix = problem.frames.pose_to_matrix(result.pose)
     accessory = loaded.accessory
-    fitted = out / f"fitted_accessory{accessory.path.suffix.lower()}"
+    fitted = f"fitted_accessory{accessory.path.suffix.lower()}"
     vertices_file = None
     if result.vertices is None:
         metrics = pose_metrics(problem, result.pose)
-        write_fitted_accessory(accessory, matrix, fitted)
+        write_fitted_accessory(accessory, matrix, folder / fitted)
     else:
         metrics = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())
         file_vertices = problem.frames.base_to_file(result.vertices)  # (Va, 3) base file units
-        write_deformed_accessory(accessory, file_vertices, fitted)
-        vertices_file = out / "vertices.npy"
-        atomic_write(vertices_file, lambda p: np.save(p, file_vertices))
-    write_json(out / "history.json", result.history)
-    write_json(out / "config.json", cfg)
+        write_deformed_accessory(accessory, file_vertices, folder / fitted)
+        vertices_file = "vertices.npy"
+        atomic_write(folder / vertices_file, lambda p: np.save(p, file_vertices))
+    copy_assets(accessory.path, folder)  # an OBJ's material library and textures, beside it
+    write_json(folder / "history.json", result.history)
+    write_json(folder / "config.json", cfg)
     record = StageRecord(
         stage=spec.name, key=key, dir=str(out), pose=result.pose, matrix=matrix.tolist(),
-        vertices=str(vertices_file) if vertices_file else None, metrics={**metrics, **result.metrics},
+        vertices=str(out / vertices_file) if vertices_file else None, metrics={**metrics, **result.metrics},
         details=result.details, alternatives=tuple(result.alternatives), skipped=result.skipped, seconds=seconds,
+        computed_by=provenance(),
     ).to_dict()
-    write_json(out / RECORD, record)
-    log.info("%s: %.1f s, intersection-free %s, region gap median %.4g",
-             spec.name, seconds, metrics["intersection_free"], metrics["region_gap_median"])
+    write_json(folder / RECORD, record)
     return record
 
 

@@ -4,23 +4,35 @@ defaults:
   - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
   - _self_
 
-iterations: 500
-lr: 0.005                    # Adam on the Jacobian entries
+iterations: 500              # cap on the L-BFGS iterations (it stops earlier when converged)
+convergence_tol: 1.0e-5      # converged: the loss fell by less than this fraction over convergence_window iterations
+convergence_window: 10
+memory: 10                   # L-BFGS pairs kept
+step_size: 0.005             # a first step (no curvature known yet) moves no vertex farther than this, region units
+armijo: 1.0e-4               # sufficient decrease of the line search (c1)
+settle_iterations: 50        # then: the base barrier's stiffness decays geometrically so contacts close in (as Step 3)
+settle_stiffness: 1.0e-3     # overall decay factor of kappa in the settle phase
 proximity_threshold: 0.1     # l, region units (paper: 0.01 in its unstated unit; 0.01 region units masks out almost every gap left by Step 3)
 barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # w_p
 barrier_weight: 1.0          # kappa of the IPC barrier
-elastic_weight: 1.0e-2       # lambda_e on the neo-Hookean energy (area-weighted, region units^2) and the bending energy
+elastic_weight: 3.0e-4       # lambda_e on the neo-Hookean energy (area-weighted, region units^2) and the bending energy
 thickness: 0.02              # shell thickness t of the bending energy E t^2/(24(1-nu^2)) sum (dtheta)^2 3|e|^2/A, region units; 0 = membrane only (not in the paper: without it soft shells crumple)
 sds_weight: 0.0              # lambda_SDS: diffusion guidance (a later stage; 0 = off)
 rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)
 ipc_margin: ${mul:1.5,${.barrier_h}}   # 1.5 h: base faces this close to the accessory enter the collision mesh, region units (> barrier_h)
 min_separation: 1.0e-5       # accepted steps keep the accessory this far from the base, region units
+ccd: true                    # continuous collision checks of every step; false = the end shape's crossing test only (an ablation)
+ccd_tolerance: 1.0e-3        # Tight-Inclusion's time tolerance: the bound is conservative, at most 0.1% of the step short
+                             # (ipctk's 1e-6 takes seconds when faces approach parallel, as a fitting shell's do)
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
-max_backtracks: 8            # halvings of a step whose end fails the exact intersection test
+max_backtracks: 8            # halvings of a step whose end fails the exact intersection test or the line search
+self_contact: true           # the accessory's own pairs in the barrier and the CCD, so a soft shell cannot fold into itself
+                             # (an input that already crosses itself keeps those crossings: 2 rings around each are left out)
 area_floor: 1.0e-12          # faces below this fraction of the mean area are zero-area: weight 0 in the Poisson solve, regularized in E_NH (no NaN)
 min_young: 1000.0            # E is clamped at this (paper: E >= 1000)
-default_material: plastic    # used when example.yaml gives no material or text matching no entry
+default_material: plastic    # used when example.yaml gives no material
+unknown_material: error      # a material text matching no entry below: error (listing them) | default (default_material, recorded)
 # Offline material table: example.yaml text is matched against these names (longest whole word wins).
 # E in MeshOn units (~kPa), nu Poisson's ratio. Fabric/leather values are effective membrane moduli.
 materials:

@@ -8,6 +8,8 @@ through a thin surface and lands intersection-free on its other side, which a te
 pose alone cannot see.
 """
 
+from dataclasses import dataclass
+
 import ipctk
 import numpy as np
 
@@ -15,16 +17,35 @@ from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import AccessorySurface
 from meshon.geometry.collision_mesh import LocalCollisionMesh
 
+TIGHT_INCLUSION_MAX_ITERATIONS = 10_000_000  # ipctk's default; the tolerance is what bounds the work
+
+
+def motion_is_free(start: np.ndarray, end: np.ndarray, separation: float, required: float, movers: int) -> bool:
+    """Whether the straight-line motion start -> end (V, 3) is free without CCD: no vertex moves farther
+    than (separation - required) / movers. A point of a primitive moves at most as far as its farthest
+    vertex, so a pair's distance changes by at most ``movers`` (1: against the static base, 2: two
+    moving primitives) times that; ``separation`` must be a lower bound on every pair's distance."""
+    step = float(np.sqrt((np.square(end - start)).sum(axis=1).max())) if len(start) else 0.0
+    return movers * step < separation - required
+
+
+def narrow_phase(tolerance: float) -> "ipctk.NarrowPhaseCCD":
+    """Tight-Inclusion CCD with this time tolerance: the step bound it returns is conservative (never
+    past a contact) and at most about ``tolerance`` of the step short of it. ipctk's default, 1e-6,
+    can take seconds on faces that approach each other parallel, the common case here."""
+    return ipctk.TightInclusionCCD(tolerance, TIGHT_INCLUSION_MAX_ITERATIONS)
+
 
 class ContinuousCollision:
     """Step bound and step test for straight-line accessory motions (base static)."""
 
-    def __init__(self, problem: CompositionProblem, reach: float, min_distance: float) -> None:
+    def __init__(self, problem: CompositionProblem, reach: float, min_distance: float, tolerance: float) -> None:
         # a start closer than min_distance is expected (we then retry with half its separation);
         # ipctk would log a warning for every such try
         ipctk.set_logger_level(ipctk.LoggerLevel.error)
         self.local = LocalCollisionMesh(problem, reach)
         self.min_distance = min_distance  # region units
+        self.narrow_phase = narrow_phase(tolerance)
         self._separation: tuple[np.ndarray, float] | None = None
 
     def _cover(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, surface: AccessorySurface) -> None:
@@ -71,13 +92,15 @@ class ContinuousCollision:
             return 1.0
         v0, v1 = local.vertices(start), local.vertices(end)
         if start_separation is None:
-            t = float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=self.min_distance))
+            t = float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=self.min_distance,
+                                                         narrow_phase_ccd=self.narrow_phase))
             if t > 0.0:
                 return t
             required = self._required_distance(start)  # a start closer than min_distance may still move away
         else:
             required = min(self.min_distance, 0.5 * start_separation)
-        return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required))
+        return float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=required,
+                                                          narrow_phase_ccd=self.narrow_phase))
 
     def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, surface: AccessorySurface) -> bool:
         """Whether the straight-line motion start -> end (Va, 3) keeps the accessory off the base.
@@ -89,9 +112,35 @@ class ContinuousCollision:
         if local.mesh is None:
             return True
         v0, v1 = local.vertices(start), local.vertices(end)
-        if ipctk.is_step_collision_free(local.mesh, v0, v1, min_distance=self.min_distance):
+        if ipctk.is_step_collision_free(local.mesh, v0, v1, min_distance=self.min_distance,
+                                        narrow_phase_ccd=self.narrow_phase):
             return True
         required = self._required_distance(start)  # a start closer than min_distance may still move away
         return required < self.min_distance and ipctk.is_step_collision_free(
-            local.mesh, v0, v1, min_distance=required
+            local.mesh, v0, v1, min_distance=required, narrow_phase_ccd=self.narrow_phase
         )
+
+
+@dataclass(frozen=True)
+class BaseContactPath:
+    """The accessory-base check of motions from one accepted state (a :class:`~meshon.contact.safe_step.PathCheck`).
+
+    ``surface`` is the accessory at that state; ``start_separation`` its smallest distance to the
+    base when the caller knows it (a lower bound on every pair's distance, such as the barrier's
+    ``min_distance``): a motion too short to close it needs no CCD.
+    """
+
+    ccd: ContinuousCollision
+    faces: np.ndarray
+    surface: AccessorySurface
+    start_separation: float | None = None
+
+    def stepsize(self, start: np.ndarray, end: np.ndarray) -> float:
+        separation = self.start_separation
+        if separation is not None and motion_is_free(start, end, separation,
+                                                     min(self.ccd.min_distance, 0.5 * separation), movers=1):
+            return 1.0
+        return self.ccd.stepsize(start, end, self.faces, self.surface, start_separation=separation)
+
+    def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
+        return self.ccd.step_is_free(start, end, self.faces, self.surface)

@@ -24,10 +24,16 @@ from meshon.geometry.collision_mesh import LocalCollisionMesh
 class IPCBarrier:
     """Barrier value and gradient w.r.t. the accessory vertices (a :class:`~meshon.contact.potential.ContactPotential`)."""
 
-    def __init__(self, problem: CompositionProblem, h: float, margin: float) -> None:
+    def __init__(self, problem: CompositionProblem, h: float, margin: float, faces: np.ndarray | None = None,
+                 area_weighted: bool = False) -> None:
+        """``faces``: the accessory's faces (default: the problem's; Step 4 gives the welded ones);
+        ``area_weighted``: each pair weighted by its area (ipctk), so the barrier is an integral over
+        the surface and does not grow with the tessellation's density."""
         if margin <= h:
             raise ValueError(f"ipc_margin ({margin}) must exceed barrier_h ({h})")
         self.problem, self.h, self.margin = problem, h, margin
+        self.faces = problem.accessory_faces if faces is None else faces
+        self.area_weighted = area_weighted
         self.potential = ipctk.BarrierPotential(h, 1.0 / (2.0 * h * h))
         self.local = LocalCollisionMesh(problem, margin)
         self._last: tuple[np.ndarray, np.ndarray, Any] | None = None
@@ -37,12 +43,13 @@ class IPCBarrier:
         # moved more than margin - h since; rebuild otherwise
         local = self.local
         if local.displacement(world) > self.margin - self.h:
-            local.build(world, self.problem.accessory_faces, surface)
+            local.build(world, self.faces, surface)
             self._last = None
         if self._last is not None and np.array_equal(self._last[0], world):
             return self._last[1], self._last[2]  # the state an accept test just built (Step 3 re-evaluates it)
         vertices = local.vertices(world)
         collisions = ipctk.NormalCollisions()
+        collisions.use_area_weighting = self.area_weighted
         if local.mesh is not None:  # None: nothing near enough to meet
             collisions.build(local.candidates, local.mesh, vertices, self.h)
         self._last = (world.copy(), vertices, collisions)
@@ -73,7 +80,8 @@ class BarrierFunction(torch.autograd.Function):
     """A potential's value as a torch op; its backward is the potential's own gradient."""
 
     @staticmethod
-    def forward(ctx: Any, x: torch.Tensor, barrier: IPCBarrier, surface: AccessorySurface) -> torch.Tensor:  # noqa: D102
+    def forward(ctx: Any, x: torch.Tensor, barrier: Any, surface: Any) -> torch.Tensor:  # noqa: D102
+        # barrier: anything with value_and_gradient(x (V, 3), surface) -> (float, (V, 3))
         value, grad = barrier.value_and_gradient(x.detach().numpy(), surface)
         ctx.save_for_backward(torch.as_tensor(grad, dtype=x.dtype))
         return torch.tensor(value, dtype=x.dtype)

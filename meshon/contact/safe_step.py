@@ -2,8 +2,8 @@
 
 An optimizer proposes new parameters; between the accepted state (alpha = 0) and the proposal
 (alpha = 1) lies a one-parameter family of accessory states (:class:`StepCandidates`). The
-acceptor returns the largest alpha in 1, 1/2, 1/4, ... (at most ``max_backtracks`` halvings)
-such that
+acceptor tries alpha = 1, then smaller ones (at most ``max_backtracks``: halvings in Step 3, a line
+search's interpolation in Step 4, :meth:`StepCandidates.backtrack`) and returns the first such that
 
 1. the straight-line motion of every accessory vertex from the accepted state to the state at
    alpha is collision-free by continuous collision detection (ipctk, keeping ``min_separation``);
@@ -14,12 +14,10 @@ such that
 It returns 0 when no alpha passes: the step is rejected and the state stays where it was.
 """
 
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
-
-from meshon.contact.ccd import ContinuousCollision
-from meshon.geometry.accessory import AccessorySurface
 
 
 class StepCandidates(Protocol):
@@ -35,23 +33,38 @@ class StepCandidates(Protocol):
         """Whether the state at alpha passes the stage's exact end-state test."""
         ...
 
+    def backtrack(self, alpha: float) -> float:
+        """The next, smaller alpha to try after ``alpha`` failed."""
+        ...
 
-def safe_step(start: np.ndarray, candidates: StepCandidates, ccd: ContinuousCollision | None, faces: np.ndarray,
-              surface: AccessorySurface, max_backtracks: int, ccd_fraction: float = 1.0,
-              start_separation: float | None = None) -> float:
+
+class PathCheck(Protocol):
+    """Continuous collision detection of straight-line motions from one accepted state (base or self-contact)."""
+
+    def stepsize(self, start: np.ndarray, end: np.ndarray) -> float:
+        """Largest t in [0, 1] with start + t (end - start) (V, 3) collision-free."""
+        ...
+
+    def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
+        """Whether the whole motion start -> end is collision-free."""
+        ...
+
+
+def safe_step(start: np.ndarray, candidates: StepCandidates, checks: Sequence[PathCheck], max_backtracks: int,
+              ccd_fraction: float = 1.0) -> float:
     """The accepted fraction alpha of the proposed step (0: rejected); see the module docstring.
 
-    ``start`` (V, 3) is the accepted state, ``surface`` the accessory there; ``start_separation``
-    its smallest primitive distance when the caller already knows it.
+    ``start`` (V, 3) is the accepted state; ``checks`` the continuous collision checks every path
+    must pass (none: the end state's test alone).
     """
     alpha = 1.0
-    if ccd is not None and candidates.straight:
-        t = ccd.stepsize(start, candidates.positions(1.0), faces, surface, start_separation=start_separation)
+    if checks and candidates.straight:
+        t = min(check.stepsize(start, candidates.positions(1.0)) for check in checks)
         alpha = 1.0 if t >= 1.0 else ccd_fraction * t
     for _ in range(max_backtracks + 1):
-        path_free = ccd is None or candidates.straight or ccd.step_is_free(start, candidates.positions(alpha), faces,
-                                                                         surface)
+        path_free = candidates.straight or all(check.step_is_free(start, candidates.positions(alpha))
+                                               for check in checks)
         if alpha > 0 and path_free and candidates.admissible(alpha):
             return alpha
-        alpha *= 0.5
+        alpha = candidates.backtrack(alpha)
     return 0.0

@@ -7,6 +7,7 @@ defined here, apart from that code, so that reading and writing records imports 
 from dataclasses import dataclass, fields
 
 LENGTH_UNIT = "base bounding-box diagonal"  # every length of the metrics is relative to it
+OWN_CROSSING_RINGS = 2  # an input's own self-crossings, and this many rings of vertices around them, are not new ones
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,8 @@ class Certificate:
     max_penetration: float  # largest base-surface distance of an inside accessory vertex / base diagonal
     min_distance: float  # smallest accessory-base primitive distance / base diagonal (0 when crossing)
     base_self_intersecting: bool  # reported, never counted above
-    accessory_self_intersecting: bool  # reported, never counted above
+    accessory_self_intersecting: bool  # the accessory crosses itself at all (its input may already)
+    accessory_self_intersections_new: int  # crossings of the accessory with itself that the fit created (welded mesh)
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)

@@ -83,6 +83,7 @@ class CompositionProblem:
     accessory_edges: np.ndarray = field(repr=False)  # (Ea, 2)
     accessory_components: np.ndarray = field(repr=False)  # (Va,) component label per vertex
     accessory_material: Any = None  # the example's material: text, {E: .., nu: ..} or None (read by Step 4)
+    accessory_rest: np.ndarray | None = None  # (Va, 3) the input accessory when accessory_vertices is a deformed copy
 
     @property
     def region_vertices(self) -> np.ndarray:

@@ -79,13 +79,14 @@ class StageRecord:
     alternatives: tuple[Pose, ...]
     skipped: str | None
     seconds: float
+    computed_by: dict[str, Any] = field(default_factory=dict)  # host, pid and time of the run that computed it
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "stage": self.stage, "key": self.key, "dir": self.dir, "pose": self.pose.to_dict(),
             "matrix": self.matrix, "vertices": self.vertices, "metrics": self.metrics, "details": self.details,
             "alternatives": [p.to_dict() for p in self.alternatives], "skipped": self.skipped,
-            "seconds": self.seconds,
+            "seconds": self.seconds, "computed_by": self.computed_by,
         }
 
     @staticmethod
@@ -94,5 +95,5 @@ class StageRecord:
             stage=data["stage"], key=data["key"], dir=data["dir"], pose=Pose.from_dict(data["pose"]),
             matrix=data["matrix"], vertices=data["vertices"], metrics=data["metrics"], details=data["details"],
             alternatives=tuple(Pose.from_dict(p) for p in data["alternatives"]), skipped=data["skipped"],
-            seconds=float(data["seconds"]),
+            seconds=float(data["seconds"]), computed_by=data.get("computed_by", {}),
         )

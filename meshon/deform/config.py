@@ -5,7 +5,7 @@ Lengths in region units; E in MeshOn stiffness units (about kPa, see ``conf/step
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from meshon.core.errors import require
 
@@ -25,8 +25,14 @@ def check_material(young: Any, poisson: Any, where: str) -> tuple[float, float]:
 
 @dataclass(frozen=True)
 class Step4Config:
-    iterations: int
-    lr: float  # Adam on the Jacobian entries
+    iterations: int  # cap on the L-BFGS iterations
+    convergence_tol: float  # converged when the loss fell by less than this (relative) over convergence_window iterations
+    convergence_window: int
+    memory: int  # L-BFGS pairs kept
+    step_size: float  # a first step (no curvature known yet) moves no vertex farther than this, region units
+    armijo: float  # sufficient decrease of the line search (c1)
+    settle_iterations: int  # then: the base barrier's stiffness decays geometrically so contacts close in (as Step 3)
+    settle_stiffness: float  # kappa is multiplied by this over the settle phase
     proximity_threshold: float  # l, region units (paper: 0.01)
     barrier_h: float  # h, region units (paper: 0.01)
     proximity_weight: float  # w_p
@@ -37,20 +43,28 @@ class Step4Config:
     rebuild_every: int  # iterations between rebuilds of the accessory distance structure (paper: 20)
     ipc_margin: float  # base faces this close to the accessory enter the collision mesh, region units
     min_separation: float  # accepted steps keep the accessory this far from the base, region units
+    ccd: bool  # continuous collision checks of every step (base and self); false: the end shape's crossing test only
+    ccd_tolerance: float  # time tolerance of Tight-Inclusion CCD: step bounds stay conservative, at most this short
     ccd_fraction: float  # a step is cut to this fraction of the collision-free step size
     max_backtracks: int
+    self_contact: bool  # the accessory's own non-adjacent pairs in the barrier and the CCD (welded mesh)
     area_floor: float  # faces below this fraction of the mean area are zero-area: no weight in the solve, a tiny rest shape in E_NH
     min_young: float  # E is clamped at this (paper: 1000)
-    default_material: str
+    default_material: str  # when example.yaml gives no material
+    unknown_material: Literal["error", "default"]  # a material text in no table entry: an error, or the default
     materials: dict[str, dict[str, float]]
 
     def __post_init__(self) -> None:
-        for name in ("lr", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
+        for name in ("convergence_tol", "step_size", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
             require(getattr(self, name) > 0, f"step4.{name} must be positive, got {getattr(self, name)}")
-        for name in ("iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness", "sds_weight",
+        require(0 < self.settle_stiffness <= 1, f"step4.settle_stiffness must lie in (0, 1], got {self.settle_stiffness}")
+        for name in ("iterations", "settle_iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness", "sds_weight",
                      "max_backtracks", "area_floor"):
             require(getattr(self, name) >= 0, f"step4.{name} must be >= 0, got {getattr(self, name)}")
         require(self.rebuild_every >= 1, f"step4.rebuild_every must be at least 1, got {self.rebuild_every}")
+        require(self.convergence_window >= 1 and self.memory >= 1,
+                f"step4.convergence_window and step4.memory must be at least 1, got {self.convergence_window}, {self.memory}")
+        require(0 < self.armijo < 1, f"step4.armijo must lie in (0, 1), got {self.armijo}")
         require(0 < self.ccd_fraction <= 1, f"step4.ccd_fraction must lie in (0, 1], got {self.ccd_fraction}")
         require(self.ipc_margin > self.barrier_h,
                 f"step4.ipc_margin ({self.ipc_margin}) must exceed step4.barrier_h ({self.barrier_h})")

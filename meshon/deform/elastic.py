@@ -3,23 +3,33 @@
 The parameters are per-face Jacobians J (F, 3, 3), initialised from the Step-3 shape (the rest
 shape); vertices come from the Poisson solve X = P(J) (:mod:`meshon.deform.poisson`). The loss
 
-    L = w_p L_p(X) + kappa L_IPC(X) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
+    L = w_p L_p(X) + kappa (L_IPC(X) + L_self(X)) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
 
-is minimized with Adam. L_p is the masked two-sided proximity (:mod:`meshon.losses.proximity`);
-the region -> accessory pairs (nearest triangle and barycentric weights on the deforming
-accessory) are recomputed every ``rebuild_every`` iterations and evaluated on the current
-vertices in between; accessory -> region pairs use the static region BVH every iteration.
-L_IPC is the full IPC barrier (ipctk). E_bend (:mod:`meshon.deform.bending`, not in the paper)
-gives the shell the bending rigidity of its thickness, without which the membrane energy lets a
-soft accessory crumple.
+is minimized by L-BFGS in J with a line search, until it converges. Every term is an integral
+over the surfaces divided by the accessory's area: L_p the area-weighted masked two-sided
+proximity (region points weigh by the region's area), L_IPC and L_self area-weighted IPC
+barriers against the base and of the accessory against itself, E_NH the neo-Hookean membrane and
+E_bend the discrete-shell bending energy (:mod:`meshon.deform.bending`, not in the paper: without
+it a soft shell crumples). So the balance between them, and the result, do not change with how
+finely either mesh is tessellated. The region -> accessory pairs (nearest triangle and barycentric
+weights on the deforming accessory) are rebuilt every ``rebuild_every`` iterations (the paper's
+20) and evaluated on the current vertices in between.
 
-Because X is linear in J, a step of J moves every vertex along a straight line, so the
-continuous collision step bound of ipctk is exact for it: the safe-step acceptor
-(:mod:`meshon.contact.safe_step`) cuts the step to a fraction of the collision-free step size,
-then the new shape must pass the exact crossing test (else the step is halved; containment
-cannot change without a crossing along a certified path, so the per-step test checks crossings,
-and the stage's certificate checks everything). Every accepted iterate is thus intersection-free
-along the whole path.
+The deformation works on the **welded** accessory (coincident vertices merged), so seams cannot
+tear and self-contact is defined; the result is written back in the file's vertex order.
+
+Because X is affine in J, a step of J moves every vertex along a straight line, so the
+continuous collision step bounds of ipctk (against the base, and of the accessory against itself)
+are exact for it: the safe-step acceptor (:mod:`meshon.contact.safe_step`) cuts the step to a
+fraction of the collision-free step size, then the new shape must pass the exact crossing tests
+(base and self) and the line search's sufficient decrease, else the step is halved. Every
+accepted iterate is thus intersection-free along the whole path.
+
+Convergence: the loss falls by less than ``convergence_tol`` (relative) over
+``convergence_window`` iterations, or no step can be taken; ``iterations`` caps the count.
+Step 4 never loosens the fit: if its end shape has a higher L_p or a higher median region gap
+than the rest shape (a stiff accessory the barrier pushed off its contacts), the rest shape is
+returned (``kept_start``).
 """
 
 import logging
@@ -30,63 +40,74 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from meshon.contact.ccd import ContinuousCollision
+from meshon.contact.ccd import BaseContactPath, ContinuousCollision
 from meshon.contact.ipc_barrier import IPCBarrier
-from meshon.contact.safe_step import safe_step
+from meshon.contact.safe_step import PathCheck, safe_step
+from meshon.contact.self_contact import SelfContact
+from meshon.core.certificate import OWN_CROSSING_RINGS
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.core.stage import IntersectingStart, StageResult, StageStart
-from meshon.deform.bending import BendingRest, bending_energy
+from meshon.deform.bending import BendingRest, bending_energy, dihedral_change
 from meshon.deform.config import Step4Config
+from meshon.deform.lbfgs import LBFGSMemory
 from meshon.deform.materials import Material, resolve_material
 from meshon.deform.neo_hookean import RestShape, lame_parameters, neo_hookean, strain_statistics
 from meshon.deform.poisson import PoissonSystem, poisson_solve
 from meshon.geometry.accessory import DeformedAccessory
 from meshon.geometry.intersection import IntersectionTest
 from meshon.geometry.normalize import deformed_problem
+from meshon.geometry.self_intersection import WeldedMesh
+from meshon.geometry.volume import volume_change
 from meshon.losses.proximity import RegionSurface, proximity_loss, squared_to_surface
 
 log = logging.getLogger(__name__)
 
 Guidance = Callable[[torch.Tensor, np.ndarray], torch.Tensor]  # (vertices (V, 3), faces (F, 3)) -> SDS loss
-TERMS = ("proximity", "barrier", "elastic", "bending")
+TERMS = ("proximity", "barrier", "self_contact", "elastic", "bending")
+BACKTRACK_MIN, BACKTRACK_MAX = 0.1, 0.5  # a backtracking step shrinks by a factor within these (safeguards)
+STALLED_STEPS = 2  # steps in a row that no line search could take: nothing more to gain
+PRECONDITIONER_FLOOR = 1e-12  # keeps an elastic weight of 0 finite
 
 
-class LinearStep:
-    """The shapes x_now + alpha (x_new - x_now) (a :class:`~meshon.contact.safe_step.StepCandidates`).
+def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """A third of the area of every face at each of its vertices (V,)."""
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    out = np.zeros(len(vertices))
+    np.add.at(out, faces.reshape(-1), np.repeat(area / 3.0, 3))
+    return out
 
-    X is affine in J, so blending the Jacobians moves every vertex on this straight line.
-    """
 
-    straight = True
-
-    def __init__(self, problem: CompositionProblem, test: IntersectionTest, x_now: np.ndarray, x_new: np.ndarray) -> None:
-        self.problem, self.test, self.x_now, self.delta = problem, test, x_now, x_new - x_now
-
-    def positions(self, alpha: float) -> np.ndarray:
-        return self.x_now + alpha * self.delta
-
-    def admissible(self, alpha: float) -> bool:
-        """No crossing at alpha (the path is CCD-certified, so containment cannot have changed)."""
-        moved = IntersectionTest(deformed_problem(self.problem, self.positions(alpha)), self.test)
-        return not moved.intersects(Pose.identity(), containment=False)
+def region_gap(problem: CompositionProblem, x: np.ndarray, faces: np.ndarray) -> float:
+    """Median distance of the region's vertices to the accessory shape x (V, 3), region units."""
+    return float(np.median(DeformedAccessory(x, faces).distance(problem.region_vertices)))
 
 
 class ElasticObjective:
-    """The terms of Step 4's loss at deformed vertices x (V, 3), with the region -> accessory pairs it tracks."""
+    """Step 4's loss at welded vertices x (V, 3): its terms, their weights, and the region -> accessory pairs."""
 
-    def __init__(self, problem: CompositionProblem, rest: np.ndarray, material: Material, cfg: Step4Config,
+    def __init__(self, problem: CompositionProblem, rest: WeldedMesh, material: Material, cfg: Step4Config,
                  guidance: Guidance | None) -> None:
-        faces = problem.accessory_faces
-        self.faces, self.faces_t, self.cfg, self.guidance, self.material = faces, torch.as_tensor(faces), cfg, guidance, material
+        self.cfg, self.guidance, self.material = cfg, guidance, material
+        self.stiffness = cfg.barrier_weight  # kappa of the base barrier (the settle phase lowers it)
+        self.faces, self.faces_t = rest.faces, torch.as_tensor(rest.faces)
+        areas = vertex_areas(rest.vertices, rest.faces)
+        self.area = float(areas.sum())  # the accessory's rest area: every term is per unit of it
+        self.acc_weights = torch.as_tensor(areas / self.area)  # (V,) area weights of the accessory side
         self.region = RegionSurface(problem)
         self.region_points = torch.as_tensor(problem.region_points)  # (Nr, 3)
         self.region_points_np = problem.region_points
-        self.shape = RestShape(rest, faces, cfg.area_floor)
-        self.hinges = BendingRest(rest, faces, cfg.area_floor)
+        self.region_weights = torch.full((len(problem.region_points),), 1.0 / len(problem.region_points),
+                                         dtype=torch.float64)  # area-uniform samples: the region's area, shared
+        self.shape = RestShape(rest.vertices, rest.faces, cfg.area_floor)
+        self.hinges = BendingRest(rest.vertices, rest.faces, cfg.area_floor)
         self.mu, self.lam = lame_parameters(material.young, material.poisson)
-        self.barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin)
-        self.pairs: tuple[torch.Tensor, torch.Tensor] = self.track(rest)
+        self.barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin, faces=rest.faces, area_weighted=True)
+        self.self_contact = (SelfContact(rest.vertices, rest.faces, rest.edges, cfg.barrier_h, cfg.min_separation,
+                                         OWN_CROSSING_RINGS, cfg.ccd_tolerance, area_weighted=True)
+                             if cfg.self_contact else None)
+        self.pairs: tuple[torch.Tensor, torch.Tensor] = self.track(rest.vertices)
 
     def track(self, x: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """Nearest accessory face (Nr,) and barycentric weights (Nr, 3) of every region point, at shape x."""
@@ -94,15 +115,17 @@ class ElasticObjective:
         return torch.as_tensor(face), torch.as_tensor(bary)
 
     def terms(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
-        cfg = self.cfg
+        cfg, area = self.cfg, self.area
         acc_sq = self.region.squared_distances(x, cfg.proximity_threshold)  # (V,)
         region_sq = squared_to_surface(self.region_points, x, self.faces_t, *self.pairs)  # (Nr,)
         surface = DeformedAccessory(x.detach().numpy(), self.faces)
         terms = {
-            "proximity": proximity_loss(acc_sq, region_sq, cfg.proximity_threshold),
-            "barrier": self.barrier(x, surface),
-            "elastic": neo_hookean(x, self.shape, self.mu, self.lam),
-            "bending": bending_energy(x, self.hinges, self.material.young, self.material.poisson, cfg.thickness),
+            "proximity": proximity_loss(acc_sq, region_sq, cfg.proximity_threshold, self.acc_weights,
+                                        self.region_weights),
+            "barrier": self.barrier(x, surface) / area,
+            "self_contact": self.self_contact(x) / area if self.self_contact is not None else x.sum() * 0.0,
+            "elastic": neo_hookean(x, self.shape, self.mu, self.lam) / area,
+            "bending": bending_energy(x, self.hinges, self.material.young, self.material.poisson, cfg.thickness) / area,
         }
         if self.guidance is not None and cfg.sds_weight > 0:
             terms["sds"] = self.guidance(x, self.faces)
@@ -110,9 +133,171 @@ class ElasticObjective:
 
     def total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         cfg = self.cfg
-        loss = (cfg.proximity_weight * terms["proximity"] + cfg.barrier_weight * terms["barrier"]
-                + cfg.elastic_weight * (terms["elastic"] + terms["bending"]))
+        loss = (cfg.proximity_weight * terms["proximity"] + self.stiffness * terms["barrier"]
+                + cfg.barrier_weight * terms["self_contact"] + cfg.elastic_weight * (terms["elastic"] + terms["bending"]))
         return loss + cfg.sds_weight * terms["sds"] if "sds" in terms else loss
+
+    def value(self, x: np.ndarray) -> float:
+        with torch.no_grad():
+            return float(self.total(self.terms(torch.as_tensor(x))))
+
+
+class LineSearchStep:
+    """The shapes x + alpha dx of one L-BFGS step (a :class:`~meshon.contact.safe_step.StepCandidates`).
+
+    X is affine in J, so a step of J moves every vertex on this straight line. A shape is admissible
+    when it crosses neither the base nor itself (the path is CCD-certified, so containment cannot
+    have changed) and lowers the loss enough (Armijo).
+    """
+
+    straight = True
+
+    def __init__(self, run: "ElasticRun", dx: np.ndarray, slope: float) -> None:
+        self.run, self.dx, self.slope = run, dx, slope  # slope: g'd < 0
+        self.values: dict[float, float] = {}
+
+    def positions(self, alpha: float) -> np.ndarray:
+        return self.run.x + alpha * self.dx
+
+    def admissible(self, alpha: float) -> bool:
+        run = self.run
+        x = self.positions(alpha)
+        moved = IntersectionTest(deformed_problem(run.problem, x[run.weld.index]), run.test)
+        if moved.intersects(Pose.identity(), containment=False):
+            return False
+        if run.objective.self_contact is not None and run.objective.self_contact.intersects(x):
+            return False
+        value = run.objective.value(x)
+        self.values[alpha] = value
+        return value <= run.loss + run.cfg.armijo * alpha * self.slope
+
+    def backtrack(self, alpha: float) -> float:
+        """The minimum of the quadratic through the loss at 0 (value and slope) and at alpha, within
+        [alpha / 10, alpha / 2]; a plain halving when alpha failed a crossing test (no value there)."""
+        value = self.values.get(alpha)
+        if value is None:
+            return 0.5 * alpha
+        curvature = value - self.run.loss - self.slope * alpha  # > 0 when the decrease was insufficient
+        guess = -self.slope * alpha * alpha / (2.0 * curvature) if curvature > 0 else 0.5 * alpha
+        return float(np.clip(guess, BACKTRACK_MIN * alpha, BACKTRACK_MAX * alpha))
+
+
+class ElasticRun:
+    """The state of one Step-4 run: Jacobians, shape, loss, gradient, L-BFGS memory, history."""
+
+    def __init__(self, problem: CompositionProblem, weld: WeldedMesh, material: Material, cfg: Step4Config,
+                 guidance: Guidance | None) -> None:
+        self.problem, self.weld, self.cfg = problem, weld, cfg
+        self.system = PoissonSystem(weld.vertices, weld.faces, cfg.area_floor)
+        self.objective = ElasticObjective(problem, weld, material, cfg, guidance)
+        self.test = IntersectionTest(deformed_problem(problem, weld.vertices[weld.index]))
+        self.ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation, cfg.ccd_tolerance)
+        self.jacobians = self.system.jacobians(weld.vertices)  # (F, 3, 3)
+        self.x = self.system.solve(self.jacobians)  # (V, 3) = the rest shape (each component keeps its centroid)
+        self.memory = LBFGSMemory(cfg.memory, self.preconditioner(material))
+        self.history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": [], "move": []}
+        self.rejected = 0
+        self.moved = 0.0
+        self.evaluate()
+
+    def preconditioner(self, material: Material) -> np.ndarray:
+        """The diagonal D of the L-BFGS memory: each face's Jacobian entries by the inverse of their
+        elastic stiffness (the membrane energy's curvature, per unit area), so that the first steps of a
+        stiff accessory are as small as its stiffness asks and those of a soft one are not."""
+        mu, lam = lame_parameters(material.young, material.poisson)
+        areas = self.objective.shape.areas.numpy() / self.objective.area  # (F,) rest areas, as fractions
+        stiffness = 2.0 * self.cfg.elastic_weight * (mu + lam) * areas + PRECONDITIONER_FLOOR
+        return np.repeat(1.0 / stiffness, 9)
+
+    def evaluate(self) -> None:
+        """Loss, its terms and its gradient in J at the current Jacobians."""
+        j = torch.tensor(self.jacobians, requires_grad=True)
+        x = poisson_solve(j, self.system, known=self.x)
+        terms = self.objective.terms(x)
+        loss = self.objective.total(terms)
+        loss.backward()
+        self.loss, self.terms = float(loss.detach()), {k: float(v.detach()) for k, v in terms.items()}
+        assert j.grad is not None
+        self.gradient = j.grad.detach().numpy().reshape(-1).copy()
+
+    def checks(self) -> list[PathCheck]:
+        if not self.cfg.ccd:  # the ablation of the path guarantee: end shapes are tested for crossings only
+            return []
+        surface = DeformedAccessory(self.x, self.weld.faces)
+        separation = self.objective.barrier.min_distance(self.x, surface)  # h if no contact closer than h
+        checks: list[PathCheck] = [BaseContactPath(self.ccd, self.weld.faces, surface, separation)]
+        if self.objective.self_contact is not None:
+            checks.append(self.objective.self_contact)
+        return checks
+
+    def step(self) -> float:
+        """One L-BFGS iteration through the safe-step acceptor; the accepted fraction (0: none)."""
+        cfg = self.cfg
+        direction = self.memory.direction(self.gradient)  # flat (9F,)
+        slope = float(self.gradient @ direction)
+        if slope >= 0:  # not a descent direction (a stale memory): steepest descent
+            self.memory.reset()
+            direction, slope = -self.gradient, -float(self.gradient @ self.gradient)
+        dx = self.system.solve(self.jacobians + direction.reshape(self.jacobians.shape)) - self.x
+        if len(self.memory) == 0:  # no curvature yet: the first step moves a vertex by at most step_size
+            scale = cfg.step_size / max(float(np.abs(dx).max()), 1e-300)
+            direction, dx, slope = direction * scale, dx * scale, slope * scale
+        candidates = LineSearchStep(self, dx, slope)
+        alpha = safe_step(self.x, candidates, self.checks(), cfg.max_backtracks, cfg.ccd_fraction)
+        if alpha == 0.0:
+            self.memory.reset()
+            self.rejected += 1
+            return 0.0
+        old_gradient = self.gradient
+        self.jacobians = self.jacobians + alpha * direction.reshape(self.jacobians.shape)
+        self.x = self.system.solve(self.jacobians)
+        self.evaluate()
+        self.memory.push(alpha * direction, self.gradient - old_gradient)
+        self.moved = float(alpha * np.linalg.norm(dx, axis=1).max())
+        return alpha
+
+    def record(self, alpha: float) -> None:
+        self.history["loss"].append(self.loss)
+        for key in TERMS:
+            self.history[key].append(self.terms[key])
+        self.history["step"].append(alpha)
+        self.history["move"].append(self.moved if alpha > 0 else 0.0)  # largest vertex move, region units
+
+    def converged(self) -> bool:
+        """The loss fell by less than convergence_tol (relative) over the last convergence_window iterations."""
+        window = self.cfg.convergence_window
+        losses = self.history["loss"]
+        if len(losses) <= window:
+            return False
+        return losses[-window - 1] - losses[-1] <= self.cfg.convergence_tol * abs(losses[-1])
+
+    def descend(self, iterations: int, decay: float | None, desc: str, progress: bool) -> bool:
+        """Up to ``iterations`` steps (the base barrier's stiffness times ``decay`` after each); whether it converged."""
+        stalled = 0
+        for _ in tqdm(range(iterations), desc=desc, disable=not progress, leave=False):
+            if decay is not None:
+                self.objective.stiffness *= decay
+                self.evaluate()  # the loss changed
+            elif len(self.history["loss"]) % self.cfg.rebuild_every == 0:
+                self.rebuild()
+            alpha = self.step()
+            self.record(alpha)
+            stalled = stalled + 1 if alpha == 0.0 else 0
+            if stalled >= STALLED_STEPS or (decay is None and self.converged()):
+                return True
+        return False
+
+    def restart_from_rest(self) -> None:
+        """Back to the rest shape (Step 3's), its terms evaluated on pairs tracked there."""
+        self.jacobians = self.system.jacobians(self.weld.vertices)
+        self.x = self.system.solve(self.jacobians)
+        self.rebuild()
+
+    def rebuild(self) -> None:
+        """Re-find the region -> accessory pairs on the current shape (the L-BFGS memory stays: the loss
+        changes little, and its curvature not at all)."""
+        self.objective.pairs = self.objective.track(self.x)
+        self.evaluate()
 
 
 def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Config, *, progress: bool = False,
@@ -121,84 +306,55 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
     if cfg.sds_weight > 0 and guidance is None:
         raise ValueError("step4.sds_weight > 0 needs an SDS guidance model, and none is configured")
     pose = start.required_pose("step4")
-    material = resolve_material(problem.accessory_material, cfg.materials, cfg.default_material, cfg.min_young)
-    faces = problem.accessory_faces
+    material = resolve_material(problem.accessory_material, cfg.materials, cfg.default_material, cfg.min_young,
+                                cfg.unknown_material)
     rest = pose.apply(problem.accessory_vertices)  # (Va, 3) base frame: the rest shape
-    test = IntersectionTest(deformed_problem(problem, rest))
-    if test.intersects(Pose.identity()):
+    if IntersectionTest(deformed_problem(problem, rest)).intersects(Pose.identity()):
         raise IntersectingStart("step4: the start shape intersects the base (Step 4 needs Step 3's free pose)")
-    system = PoissonSystem(rest, faces, cfg.area_floor)
-    objective = ElasticObjective(problem, rest, material, cfg, guidance)
-    if objective.shape.degenerate:
-        log.warning("step4: %d zero-area accessory faces regularized (area floor %g)", objective.shape.degenerate,
+    weld = WeldedMesh.of(rest, problem.accessory_faces)
+    run = ElasticRun(problem, weld, material, cfg, guidance)
+    if run.objective.shape.degenerate:
+        log.warning("step4: %d zero-area accessory faces regularized (area floor %g)", run.objective.shape.degenerate,
                     cfg.area_floor)
-    jacobians = torch.nn.Parameter(torch.as_tensor(system.jacobians(rest)))  # (F, 3, 3)
-    optimizer = torch.optim.Adam([jacobians], lr=cfg.lr)
-    ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation)
-
-    history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": []}
-    x_now = rest.copy()
-    best = (float("inf"), x_now.copy())
-    rejected = 0
-    for it in tqdm(range(cfg.iterations), desc="step4 elastic", disable=not progress, leave=False):
-        if it % cfg.rebuild_every == 0:
-            objective.pairs = objective.track(x_now)
-        optimizer.zero_grad()
-        x = poisson_solve(jacobians, system, known=x_now)  # x_now = P(J): the solve is affine along each step
-        terms = objective.terms(x)
-        loss = objective.total(terms)
-        loss.backward()
-        value = float(loss.detach())
-        for key in TERMS:
-            history[key].append(float(terms[key].detach()))
-        history["loss"].append(value)
-        if value < best[0]:
-            best = (value, x_now.copy())
-        old = jacobians.detach().clone()
-        optimizer.step()
-        with torch.no_grad():
-            x_new = system.solve(jacobians.detach().numpy())
-            surface = DeformedAccessory(x_now, faces)
-            separation = objective.barrier.min_distance(x_now, surface)  # h if no contact closer than h
-            alpha = safe_step(x_now, LinearStep(problem, test, x_now, x_new), ccd, faces, surface, cfg.max_backtracks,
-                              cfg.ccd_fraction, start_separation=separation)
-            jacobians.copy_(old + alpha * (jacobians - old))
-            if alpha == 0.0:
-                rejected += 1
-                optimizer.state.clear()  # the momentum pushed into the base
-            else:
-                x_now = x_now + alpha * (x_new - x_now)
-        history["step"].append(alpha)
-    with torch.no_grad():
-        objective.pairs = objective.track(x_now)
-        final_terms = objective.terms(torch.as_tensor(x_now))
-    final = float(objective.total(final_terms))
-    if final <= best[0]:
-        best = (final, x_now)
-    vertices = best[1]
-    if vertices is not x_now:  # an earlier iterate was better: report the terms of the returned shape
-        with torch.no_grad():
-            objective.pairs = objective.track(vertices)
-            final_terms = objective.terms(torch.as_tensor(vertices))
+    run.record(0.0)
+    converged = run.descend(cfg.iterations, None, "step4 elastic", progress)
+    if cfg.settle_iterations > 0:
+        # interior-point continuation, as in Step 3: the base barrier's stiffness decays so that
+        # contacts close in; every step is still CCD- and exact-checked
+        run.descend(cfg.settle_iterations, cfg.settle_stiffness ** (1.0 / cfg.settle_iterations), "step4 settle",
+                    progress)
+    run.rebuild()  # the final terms on the final pairs
+    iterations = len(run.history["loss"]) - 1
+    kept_start = (run.terms["proximity"] > run.history["proximity"][0]
+                  or region_gap(problem, run.x, weld.faces) > region_gap(problem, weld.vertices, weld.faces))
+    if kept_start:
+        # Step 4 exists to tighten the fit: a stiff accessory whose deformation ended looser (the
+        # barrier pushed it off what Step 3 settled) returns Step 3's shape unchanged
+        log.info("step4: the deformed shape fits no tighter than Step 3's (L_p %.4g vs %.4g): Step 3's shape is kept",
+                 run.terms["proximity"], run.history["proximity"][0])
+        run.restart_from_rest()
+    vertices = run.x[weld.index]  # (Va, 3) in the file's vertex order
+    x = torch.as_tensor(run.x)
+    bend = dihedral_change(x, run.objective.hinges)
+    self_contact = run.objective.self_contact
     metrics: dict[str, Any] = {
-        "final_loss": best[0],
-        **{f"final_{k}": float(final_terms[k]) for k in ("proximity", "elastic", "bending")},
-        "rejected_steps": rejected,
+        "final_loss": run.loss,
+        **{f"final_{k}": run.terms[k] for k in TERMS},
+        "iterations": iterations,
+        "converged": converged,
+        "rejected_steps": run.rejected,
+        "kept_start": kept_start,
+        "final_barrier_stiffness": run.objective.stiffness,
         "young": material.young,
         "poisson": material.poisson,
         "material_source": material.source,
-        **strain_statistics(vertices, objective.shape),
-        "volume_change": _volume_change(rest, vertices, faces),
+        **strain_statistics(run.x, run.objective.shape),
+        "volume_change": volume_change(weld.vertices, run.x, weld.faces),
+        "dihedral_change_max": float(np.degrees(bend.abs().max())) if len(bend) else 0.0,
+        "self_contact_h": self_contact.h if self_contact else 0.0,
+        "self_contact_excluded_vertices": self_contact.excluded_vertices if self_contact else 0,
     }
-    log.info("step4: loss %.4g, max strain %.3g, %d steps rejected", best[0], metrics["strain_max"], rejected)
-    return StageResult(pose, history, metrics, vertices=vertices)
-
-
-def _volume_change(rest: np.ndarray, deformed: np.ndarray, faces: np.ndarray) -> float:
-    """Relative change of the enclosed (signed) volume; 0 for an open surface of zero volume."""
-    def volume(v: np.ndarray) -> float:
-        a, b, c = (v[faces[:, k]] for k in range(3))
-        return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
-
-    v0 = volume(rest)
-    return (volume(deformed) - v0) / abs(v0) if abs(v0) > 1e-12 else 0.0
+    log.info("step4: loss %.4g after %d iterations (%s), volume change %+.2f%%, max strain %.3g, %d steps rejected",
+             run.loss, iterations, "converged" if converged else "iteration cap", 100 * metrics["volume_change"],
+             metrics["strain_max"], run.rejected)
+    return StageResult(pose, run.history, metrics, vertices=vertices)

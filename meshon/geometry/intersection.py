@@ -10,8 +10,11 @@ e.g. just behind an open sheet, are recomputed exactly). Symmetrically, a base c
 inside a *closed* accessory component (whose winding number is exactly 0 or 1) is an intersection;
 open accessory shells (a hat) enclose no volume and are not tested this way. Touching (distance
 0 between any two primitives, float64 round-off) counts as intersecting, as in IPC.
-Self-intersections of either mesh are never counted: only accessory-versus-base pairs are tested;
-they are reported separately (``base_self_intersecting``, ``accessory_self_intersecting``).
+Self-intersections of the base are never counted, and neither are the accessory's own crossings
+that its input already has: ``base_self_intersecting`` and ``accessory_self_intersecting`` report
+them. A crossing of a deformed accessory with itself that its input does not have is counted
+(``accessory_self_intersections_new``, exact edge-triangle crossings on the welded mesh outside
+two rings of vertices around the input's own crossings; :mod:`meshon.geometry.self_intersection`).
 
 Penetration statistics (all lengths relative to the base bounding-box diagonal):
 ``intersecting_faces`` accessory faces that cross the base surface or have a vertex inside it;
@@ -26,11 +29,12 @@ import igl
 import ipctk
 import numpy as np
 
-from meshon.core.certificate import Certificate
+from meshon.core.certificate import OWN_CROSSING_RINGS, Certificate
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import PosedAccessory
 from meshon.geometry.collision_mesh import LocalCollisionMesh
+from meshon.geometry.self_intersection import WeldedMesh, new_crossings
 from meshon.geometry.topology import closed_components, vertex_components, welded
 
 WINDING_INSIDE = 0.5  # generalized winding number above which a point is inside the base
@@ -183,8 +187,10 @@ class IntersectionTest:
         separation = 0.0 if crossing_edges else self.min_primitive_distance(pose, world, float(distances.min()))
         touching = bool(crossing_edges == 0 and separation <= TOUCHING * diag)
         base_self, accessory_self = self.self_intersections()
+        created = self.new_self_crossings()
         return Certificate(
-            intersection_free=bool(crossing_edges == 0 and not inside.any() and base_inside == 0 and not touching),
+            intersection_free=bool(crossing_edges == 0 and not inside.any() and base_inside == 0 and not touching
+                                   and created == 0),
             intersecting_faces=int(face_bad.sum()),
             crossing_edges=crossing_edges,
             inside_vertices=int(inside.sum()),
@@ -194,7 +200,16 @@ class IntersectionTest:
             min_distance=separation / diag,
             base_self_intersecting=base_self,
             accessory_self_intersecting=accessory_self,
+            accessory_self_intersections_new=created,
         )
+
+    def new_self_crossings(self) -> int:
+        """Crossings of a deformed accessory with itself that the input accessory does not have (0 for a rigid fit)."""
+        problem = self.problem
+        if problem.accessory_rest is None:  # a similarity of the input: the same crossings
+            return 0
+        rest = WeldedMesh.of(problem.accessory_rest, problem.accessory_faces)
+        return len(new_crossings(rest, rest.moved(problem.accessory_vertices), OWN_CROSSING_RINGS))
 
     def min_primitive_distance(self, pose: Pose, world: np.ndarray, upper: float) -> float:
         """Smallest accessory-base distance over vertex-face (both ways) and edge-edge pairs (region units).

@@ -115,8 +115,10 @@ def deformed_problem(problem: CompositionProblem, vertices: np.ndarray, threads:
     """The same problem with the accessory replaced by a deformed copy given in the *base* frame.
 
     Same faces, edges and components; pose it with :meth:`Pose.identity` (its local frame is the
-    base frame), so every pose-based query (certificate, metrics) works unchanged on it.
+    base frame), so every pose-based query (certificate, metrics) works unchanged on it. The input
+    accessory stays as ``accessory_rest`` (the certificate tells the crossings the fit made from its own).
     """
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-    return replace(problem, accessory_vertices=vertices,
+    rest = problem.accessory_vertices if problem.accessory_rest is None else problem.accessory_rest
+    return replace(problem, accessory_vertices=vertices, accessory_rest=rest,
                    accessory_bvh=TriangleBVH(vertices, problem.accessory_faces, threads))

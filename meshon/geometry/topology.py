@@ -37,11 +37,19 @@ def closed_components(faces: np.ndarray, labels: np.ndarray) -> np.ndarray:
     return closed & has_faces
 
 
-def welded(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices merged when closer than ``tolerance`` x the bbox diagonal, and the non-degenerate faces on them."""
+def welded_map(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices merged when closer than ``tolerance`` x the bbox diagonal: (welded vertices, the
+    non-degenerate faces on them, the welded index (V,) of every original vertex)."""
     diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) if len(vertices) else 0.0
     keys = np.round(vertices / max(tolerance * diagonal, 1e-300))
     _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    f = inverse.reshape(-1)[faces]
+    index = inverse.reshape(-1)
+    f = index[faces]
     keep = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
-    return vertices[first], f[keep]
+    return vertices[first], f[keep], index
+
+
+def welded(vertices: np.ndarray, faces: np.ndarray, tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices merged when closer than ``tolerance`` x the bbox diagonal, and the non-degenerate faces on them."""
+    v, f, _ = welded_map(vertices, faces, tolerance)
+    return v, f

@@ -5,8 +5,11 @@
     base:      {mesh: base.obj, text: "a bust of a man"}                        # text optional
     accessory: {mesh: hat.obj, text: "a fedora hat", material: "stiff felt"}  # text, material optional
     region: region.txt   # face indices of the base mesh, whitespace separated
+
+Every key is checked: an unknown one is an error that names the closest valid key.
 """
 
+import difflib
 import hashlib
 import logging
 from dataclasses import dataclass
@@ -18,11 +21,25 @@ import yaml
 
 from meshon.core.errors import InputError
 from meshon.core.mesh import TriangleMesh
+from meshon.deform.config import check_material
+from meshon.io.assets import external_assets
 from meshon.io.mesh import load_mesh
 
 log = logging.getLogger(__name__)
 
 EXAMPLE_FILE = "example.yaml"
+KEYS = {"base", "accessory", "region"}  # of example.yaml
+MESH_KEYS = {"base": {"mesh", "text"}, "accessory": {"mesh", "text", "material"}}
+MATERIAL_KEYS = {"E", "nu"}
+
+
+def check_keys(given: Any, valid: set[str], where: str, yaml_path: Path) -> None:
+    """An unknown key is an :class:`InputError` naming the file, the key and the closest valid one."""
+    for key in given:
+        if key not in valid:
+            close = difflib.get_close_matches(str(key), sorted(valid), n=1, cutoff=0.5)
+            hint = f"did you mean {close[0]!r}?" if close else f"valid keys: {sorted(valid)}"
+            raise InputError(f"{yaml_path}: unknown key {where}{key!r}; {hint}")
 
 
 @dataclass(frozen=True)
@@ -38,13 +55,18 @@ class ExampleSpec:
     material: str | dict[str, float] | None
 
     def files(self) -> list[Path]:
-        return [self.root / EXAMPLE_FILE, self.base_mesh, self.accessory_mesh, self.region]
+        """Every input file: example.yaml, both meshes, the region, and the files the meshes refer to."""
+        assets = [a.path for mesh in (self.base_mesh, self.accessory_mesh) for a in external_assets(mesh)]
+        return [self.root / EXAMPLE_FILE, self.base_mesh, self.accessory_mesh, self.region, *assets]
 
     def fingerprint(self) -> str:
-        """Content hash of every input file (not of their paths): moving the folder keeps the cache."""
+        """Content hash of every input file (not of their paths): moving the folder keeps the cache.
+
+        A texture or material library that is missing counts by its name, so adding it later is a change too.
+        """
         digest = hashlib.sha256()
         for path in self.files():
-            digest.update(path.read_bytes())
+            digest.update(path.read_bytes() if path.is_file() else f"missing {path.name}".encode())
         return digest.hexdigest()[:16]
 
 
@@ -64,7 +86,25 @@ def _mesh_entry(data: dict[str, Any], key: str, yaml_path: Path) -> dict[str, An
         entry = {"mesh": entry}
     if not isinstance(entry, dict) or "mesh" not in entry:
         raise InputError(f"{yaml_path}: '{key}' must be a mapping with a 'mesh' file, e.g. {key}: {{mesh: {key}.obj}}")
+    check_keys(entry, MESH_KEYS[key], f"{key}.", yaml_path)
     return entry
+
+
+def _material(value: Any, yaml_path: Path) -> str | dict[str, float] | None:
+    """accessory.material: text (matched against step4.materials later) or numbers, checked here."""
+    if value is None or isinstance(value, str):
+        return value
+    if not isinstance(value, dict):
+        raise InputError(f"{yaml_path}: accessory.material must be text or {{E: ..., nu: ...}}, got {value!r}")
+    check_keys(value, MATERIAL_KEYS, "accessory.material.", yaml_path)
+    missing = MATERIAL_KEYS - set(value)
+    if missing:
+        raise InputError(f"{yaml_path}: accessory.material needs both E and nu, missing {sorted(missing)}")
+    try:
+        young, poisson = check_material(value["E"], value["nu"], "accessory.material")
+    except ValueError as error:
+        raise InputError(f"{yaml_path}: {error}") from None
+    return {"E": young, "nu": poisson}
 
 
 def read_example_spec(root: str | Path) -> ExampleSpec:
@@ -76,11 +116,14 @@ def read_example_spec(root: str | Path) -> ExampleSpec:
     if not yaml_path.is_file():
         raise InputError(f"{yaml_path}: missing; an example folder needs an {EXAMPLE_FILE}")
     try:
-        data = yaml.safe_load(yaml_path.read_text())
+        data = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{yaml_path}: not UTF-8 text ({exc})") from None
     except yaml.YAMLError as exc:
         raise InputError(f"{yaml_path}: not valid YAML ({exc})") from exc
     if not isinstance(data, dict):
         raise InputError(f"{yaml_path}: must be a mapping with keys base, accessory, region")
+    check_keys(data, KEYS, "", yaml_path)
     base = _mesh_entry(data, "base", yaml_path)
     accessory = _mesh_entry(data, "accessory", yaml_path)
     if "region" not in data:
@@ -90,9 +133,7 @@ def read_example_spec(root: str | Path) -> ExampleSpec:
     for what, path in paths.items():
         if not path.is_file():
             raise InputError(f"{yaml_path}: {what} file {path} not found")
-    material = accessory.get("material")
-    if material is not None and not isinstance(material, str | dict):
-        raise InputError(f"{yaml_path}: accessory.material must be text or {{E: ..., nu: ...}}")
+    material = _material(accessory.get("material"), yaml_path)
     return ExampleSpec(
         root=root,
         base_mesh=paths["base mesh"],
@@ -106,13 +147,20 @@ def read_example_spec(root: str | Path) -> ExampleSpec:
 
 def read_region(path: Path, n_faces: int) -> np.ndarray:
     """Whitespace-separated face indices (``#`` starts a comment); sorted and deduplicated."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: region is not UTF-8 text ({exc})") from None
     tokens = []
-    for line in path.read_text().splitlines():
+    for line in text.splitlines():
         tokens.extend(line.split("#", 1)[0].split())
     try:
         ids = np.array([int(t) for t in tokens], dtype=np.int64)
     except ValueError as exc:
         raise InputError(f"{path}: region must contain integer face indices ({exc})") from exc
+    except OverflowError:
+        big = next(t for t in tokens if abs(int(t)) >= 2**63)
+        raise InputError(f"{path}: region index {big} is out of range (the base has {n_faces} faces)") from None
     if ids.size == 0:
         raise InputError(f"{path}: region is empty; highlight at least one face of the base mesh")
     bad = ids[(ids < 0) | (ids >= n_faces)]

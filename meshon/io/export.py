@@ -1,19 +1,31 @@
 """Writing the fitted accessory in its input format with everything else in the file kept.
 
 OBJ: only ``v`` (and ``vn``) lines are rewritten; UVs, materials, groups, smoothing groups,
-faces and vertex order stay byte-identical. Other formats: the file is re-exported through
-trimesh with the similarity transform applied (UVs/materials of glTF scenes are kept). A
-deformed accessory (Step 4) is written the same way with new positions; its OBJ normals are
-recomputed from the deformed surface (each ``vn`` takes the normal of a vertex that uses it).
+faces and vertex order stay byte-identical (its material library and textures are copied beside
+it, :mod:`meshon.io.assets`). Other formats: the file is re-exported through trimesh with the
+similarity transform applied (UVs/materials of glTF scenes are kept); a ``.gltf`` is written
+self-contained, its buffers and images embedded, so one file is the whole result. A deformed
+accessory (Step 4) is written the same way with new positions; its OBJ normals are recomputed
+from the deformed surface (each ``vn`` takes the normal of a vertex that uses it).
 """
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import trimesh
 
 from meshon.core.mesh import TriangleMesh
 from meshon.io.atomic import atomic_write
+
+
+def _export(loaded: Any, dst: Path, suffix: str) -> Path:
+    """Write a trimesh mesh or scene to ``dst`` in the format of ``suffix``, atomically (a .gltf self-contained)."""
+    if suffix == ".gltf":
+        files = loaded.export(file_type="gltf", embed_buffers=True)  # {name: bytes}, one file when embedded
+        (data,) = files.values()
+        return atomic_write(dst, lambda p: p.write_bytes(data))
+    return atomic_write(dst, lambda p: loaded.export(str(p), file_type=suffix.lstrip(".")))
 
 
 def _format_float(x: float) -> str:
@@ -62,8 +74,7 @@ def write_fitted_accessory(accessory: TriangleMesh, matrix: np.ndarray, dst: str
         return dst
     loaded = trimesh.load(str(src), process=False)
     loaded.apply_transform(matrix)
-    atomic_write(dst, lambda p: loaded.export(str(p), file_type=src.suffix.lower().lstrip(".")))
-    return dst
+    return _export(loaded, dst, src.suffix.lower())
 
 
 def _normal_sources(lines: list[str]) -> dict[int, int]:
@@ -111,8 +122,7 @@ def write_deformed_accessory(accessory: TriangleMesh, vertices: np.ndarray, dst:
             raise ValueError(f"{src}: scene has {start} vertices over its nodes, {len(vertices)} positions given")
     else:
         loaded.vertices = vertices
-    atomic_write(dst, lambda p: loaded.export(str(p), file_type=src.suffix.lower().lstrip(".")))
-    return dst
+    return _export(loaded, dst, src.suffix.lower())
 
 
 def write_composition(base: TriangleMesh, acc_vertices: np.ndarray, acc_faces: np.ndarray, dst: str | Path) -> Path:

@@ -26,9 +26,19 @@ def masked_squared(d_sq: torch.Tensor, threshold: float) -> torch.Tensor:
     return torch.clamp(d_sq, max=threshold**2)
 
 
-def proximity_loss(acc_to_region_sq: torch.Tensor, region_to_acc_sq: torch.Tensor, threshold: float) -> torch.Tensor:
-    """L_p = sum_i d^(R v_i, M_h)^2 + sum_j d^(v_j, R M_o)^2 with the masked distance d^ (threshold l)."""
-    return masked_squared(acc_to_region_sq, threshold).sum() + masked_squared(region_to_acc_sq, threshold).sum()
+def proximity_loss(acc_to_region_sq: torch.Tensor, region_to_acc_sq: torch.Tensor, threshold: float,
+                   acc_weights: torch.Tensor | None = None, region_weights: torch.Tensor | None = None) -> torch.Tensor:
+    """L_p = sum_i d^(R v_i, M_h)^2 + sum_j d^(v_j, R M_o)^2 with the masked distance d^ (threshold l).
+
+    With weights (N,) each side is a weighted sum instead (Step 4: area weights, so L_p is an integral
+    over each surface and does not depend on how finely it is tessellated).
+    """
+    acc, region = masked_squared(acc_to_region_sq, threshold), masked_squared(region_to_acc_sq, threshold)
+    if acc_weights is not None:
+        acc = acc * acc_weights
+    if region_weights is not None:
+        region = region * region_weights
+    return acc.sum() + region.sum()
 
 
 def fill_far(n: int, ids: np.ndarray, values: ArrayT, threshold: float | None) -> ArrayT:

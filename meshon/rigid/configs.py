@@ -125,7 +125,8 @@ class Step3Config:
     stiffness_growth: float  # IPC's adaptive stiffness: kappa *= growth after a fully rejected step (1: fixed)
     max_stiffness: float  # cap of kappa
     min_separation: float  # smallest accepted accessory-base distance along and at the end of a step, region units
-    ccd: bool  # continuous collision check of every step (straight-line vertex motion); false: end pose only
+    ccd: bool  # continuous collision check of every step (straight-line vertex motion); false: the end pose's crossings only
+    ccd_tolerance: float  # time tolerance of Tight-Inclusion CCD: step bounds stay conservative, at most this short
     max_backtracks: int
     max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
     alternative_starts: int  # how many of Step 2's other free poses Step 3 also runs from (0: the paper)

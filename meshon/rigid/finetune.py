@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from meshon.contact.ccd import ContinuousCollision
+from meshon.contact.ccd import BaseContactPath, ContinuousCollision
 from meshon.contact.ipc_barrier import IPCBarrier
 from meshon.contact.potential import ContactPotential
 from meshon.contact.safe_step import safe_step
@@ -95,14 +95,19 @@ class RigidStep:
         return PoseParameters.pose_of(self.state(alpha)).apply(self.run.problem.accessory_vertices)
 
     def admissible(self, alpha: float) -> bool:
-        """The exact intersection test (and, without CCD, the end pose's separation)."""
+        """The exact intersection test; without CCD (the ablation of the path guarantee) only the end pose's
+        crossings and separation, leaving containment and tunnelling to the final certificate."""
         run = self.run
         pose = PoseParameters.pose_of(self.state(alpha))
         if run.ccd is None:
             world = pose.apply(run.problem.accessory_vertices)
             if run.potential.min_distance(world, PosedAccessory(run.problem, pose)) < run.cfg.min_separation:
                 return False
+            return not run.test.intersects(pose, containment=False)
         return not run.test.intersects(pose)
+
+    def backtrack(self, alpha: float) -> float:
+        return 0.5 * alpha
 
 
 @dataclass
@@ -144,8 +149,10 @@ class _Finetune:
     def accept(self, old: ParameterState, new: ParameterState) -> float:
         """The safe fraction of the step old -> new; the parameters are set to it."""
         start = self.accepted
-        alpha = safe_step(start.apply(self.problem.accessory_vertices), RigidStep(self, old, new), self.ccd,
-                          self.problem.accessory_faces, PosedAccessory(self.problem, start), self.cfg.max_backtracks)
+        checks = [] if self.ccd is None else [BaseContactPath(self.ccd, self.problem.accessory_faces,
+                                                              PosedAccessory(self.problem, start))]
+        alpha = safe_step(start.apply(self.problem.accessory_vertices), RigidStep(self, old, new), checks,
+                          self.cfg.max_backtracks)
         self.params.load_state(_blend(old, new, alpha))
         return alpha
 
@@ -208,7 +215,7 @@ def finetune_one(problem: CompositionProblem, pose: Pose, cfg: Step3Config, prog
     kappa = cfg.barrier_weight
     if cfg.adaptive_stiffness:
         kappa = max(kappa, balancing_stiffness(distances, params, cfg))
-    ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation) if cfg.ccd else None
+    ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation, cfg.ccd_tolerance) if cfg.ccd else None
     run = _Finetune(problem, cfg, params, contact_potential(problem, pose, cfg), ccd, test, distances, kappa, pose)
 
     iterates = run.descend(cfg.iterations, None, "step3 rigid finetune", progress)

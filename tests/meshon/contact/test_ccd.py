@@ -7,7 +7,9 @@ import trimesh.transformations as tt
 from meshon.contact.ccd import ContinuousCollision
 from meshon.geometry.accessory import PosedAccessory
 from meshon.geometry.intersection import IntersectionTest
-from tests.conftest import problem_of, sheet
+from tests.conftest import compose_config, problem_of, sheet
+
+CCD_TOLERANCE = compose_config()["step4"]["ccd_tolerance"]
 
 
 def _box_over_sheet(height: float = 0.05):
@@ -31,7 +33,7 @@ def test_step_through_a_thin_sheet_is_stopped():
     problem = _box_over_sheet()
     start, end, distance, end_pose = _motion(problem, [0.0, 0.0, -0.1])  # lands 0.05 below the sheet
     assert not IntersectionTest(problem).intersects(end_pose)  # the end pose alone looks fine
-    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4)
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4, tolerance=CCD_TOLERANCE)
     assert not ccd.step_is_free(start, end, problem.accessory_faces, distance)
     t = ccd.stepsize(start, end, problem.accessory_faces, distance)
     assert 0.3 < t < 0.4  # the box's bottom (0.04 above the sheet) meets it at t = 0.4
@@ -40,7 +42,7 @@ def test_step_through_a_thin_sheet_is_stopped():
 def test_free_step_passes_and_is_not_shortened():
     problem = _box_over_sheet()
     start, end, distance, _ = _motion(problem, [0.3, -0.2, 0.02])
-    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4)
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4, tolerance=CCD_TOLERANCE)
     assert ccd.step_is_free(start, end, problem.accessory_faces, distance)
     assert ccd.stepsize(start, end, problem.accessory_faces, distance) == 1.0
     assert ccd.local.builds == 1  # a step longer than the reach rebuilds once around its start
@@ -49,7 +51,7 @@ def test_free_step_passes_and_is_not_shortened():
 def test_start_closer_than_min_distance_may_move_away_but_not_closer():
     problem = _box_over_sheet(height=0.01 + 2e-5)  # 2e-5 file units above the sheet
     gap = 2e-5 / problem.frames.region_diagonal  # region units, below min_distance
-    ccd = ContinuousCollision(problem, reach=0.02, min_distance=10 * gap)
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=10 * gap, tolerance=CCD_TOLERANCE)
     start, up, distance, _ = _motion(problem, [0.0, 0.0, 1e-3])
     assert ccd.step_is_free(start, up, problem.accessory_faces, distance)
     _, down, _, _ = _motion(problem, [0.0, 0.0, -1.5e-5])  # to a quarter of the gap
@@ -64,5 +66,5 @@ def test_edge_sweeping_across_an_edge_is_caught():
     problem = problem_of(base, bar)
     start, end, distance, end_pose = _motion(problem, [0.0, 0.0, -0.5])  # straight through it and out below
     assert not IntersectionTest(problem).intersects(end_pose)
-    ccd = ContinuousCollision(problem, reach=0.05, min_distance=1e-4)
+    ccd = ContinuousCollision(problem, reach=0.05, min_distance=1e-4, tolerance=CCD_TOLERANCE)
     assert not ccd.step_is_free(start, end, problem.accessory_faces, distance)

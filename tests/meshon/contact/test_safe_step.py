@@ -3,10 +3,12 @@
 import numpy as np
 import trimesh
 
-from meshon.contact.ccd import ContinuousCollision
+from meshon.contact.ccd import BaseContactPath, ContinuousCollision
 from meshon.contact.safe_step import safe_step
 from meshon.geometry.accessory import PosedAccessory
-from tests.conftest import problem_of, sheet
+from tests.conftest import compose_config, problem_of, sheet
+
+CCD_TOLERANCE = compose_config()["step4"]["ccd_tolerance"]
 
 
 class Scripted:
@@ -22,6 +24,9 @@ class Scripted:
         self.tried.append(alpha)
         return alpha <= self.limit
 
+    def backtrack(self, alpha: float) -> float:
+        return 0.5 * alpha
+
 
 def _box_over_sheet():
     box = trimesh.creation.box([0.1, 0.1, 0.02])
@@ -35,21 +40,21 @@ def _box_over_sheet():
 def test_without_ccd_the_step_is_halved_until_its_end_passes():
     start = np.zeros((3, 3))
     candidates = Scripted(start, np.ones((3, 3)), limit=0.3, straight=False)
-    assert safe_step(start, candidates, None, np.zeros((0, 3), int), None, max_backtracks=8) == 0.25
+    assert safe_step(start, candidates, [], max_backtracks=8) == 0.25
     assert candidates.tried == [1.0, 0.5, 0.25]
     never = Scripted(start, np.ones((3, 3)), limit=-1.0, straight=False)
-    assert safe_step(start, never, None, np.zeros((0, 3), int), None, max_backtracks=3) == 0.0
+    assert safe_step(start, never, [], max_backtracks=3) == 0.0
     assert len(never.tried) == 4
 
 
 def test_a_straight_step_through_the_sheet_is_cut_to_a_fraction_of_the_collision_free_size():
     problem, pose, start = _box_over_sheet()
     end = start - np.array([0.0, 0.0, 0.1 / problem.frames.region_diagonal])  # through the sheet and out below
-    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4)
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4, tolerance=CCD_TOLERANCE)
+    checks = [BaseContactPath(ccd, problem.accessory_faces, PosedAccessory(problem, pose))]
     candidates = Scripted(start, end, limit=1.0, straight=True)
-    alpha = safe_step(start, candidates, ccd, problem.accessory_faces, PosedAccessory(problem, pose), 8,
-                      ccd_fraction=0.8)
+    alpha = safe_step(start, candidates, checks, 8, ccd_fraction=0.8)
     assert 0.8 * 0.3 < alpha < 0.8 * 0.4 and candidates.tried == [alpha]  # the box meets the sheet at t = 0.4
     rigid = Scripted(start, end, limit=1.0, straight=False)  # the same motion, checked alpha by alpha
-    alpha = safe_step(start, rigid, ccd, problem.accessory_faces, PosedAccessory(problem, pose), 8)
+    alpha = safe_step(start, rigid, checks, 8)
     assert alpha == 0.25 and rigid.tried == [0.25]  # 1 and 0.5 fail the CCD, 0.25 stops short of the sheet

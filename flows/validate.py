@@ -1,0 +1,76 @@
+"""Everything checked before the first stage runs, for both flows: inputs, configuration, folders.
+
+A mistake found here costs a second, not a minute of stages: the example files (every key of
+example.yaml, the meshes, the region, the material against the material table), every stage's
+configuration and the relations between its values (each config dataclass checks itself), and
+that ``output_dir`` and ``store_dir`` can be written. Errors are :class:`InputError` or
+:class:`ConfigError` naming the file or the key; the entry points print them on one line.
+"""
+
+import logging
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from meshon.core.errors import ConfigError, InputError
+from meshon.core.problem import RegionConfig
+from meshon.io.example import EXAMPLE_FILE, ExampleSpec, load_example
+from tasks import pipeline
+
+log = logging.getLogger("meshon.flows")
+
+
+def check_writable(folder: Path, key: str) -> None:
+    """Create ``folder`` if needed and write and remove a probe file in it; an InputError naming ``key`` if that fails."""
+    for path in (folder, *folder.parents):
+        if path.exists():
+            if not path.is_dir():
+                raise InputError(f"{key}={folder}: {path} exists and is not a folder")
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".meshon-probe-"):
+            pass
+    except OSError as error:
+        raise InputError(f"{key}={folder}: cannot write there ({error.strerror or error})") from None
+
+
+def check_config(cfg: dict[str, Any]) -> None:
+    """Every stage of the pipeline (and the region) builds its config dataclass, which checks itself."""
+    try:
+        stages = pipeline(list(cfg["pipeline"]))
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    RegionConfig(**cfg["region"])
+    for stage in stages:
+        stage.spec.make_config(cfg[stage.section])
+    if "baseline" in cfg:
+        from meshon.baselines.config import BaselineConfig
+
+        for method in (m for m in cfg.get("methods", []) if m.startswith(("best_", "ransac_"))):
+            BaselineConfig(**cfg["baseline"], method=method)
+
+
+def check_example(spec: ExampleSpec, cfg: dict[str, Any]) -> None:
+    """Load the example (meshes, region) and resolve its material when Step 4 will read it."""
+    load_example(spec.root)
+    if "step4" not in cfg["pipeline"]:
+        return
+    from meshon.deform.materials import resolve_material
+
+    step4 = cfg["step4"]
+    try:
+        resolve_material(spec.material, step4["materials"], step4["default_material"], step4["min_young"],
+                         step4["unknown_material"])
+    except ValueError as error:
+        raise InputError(f"{spec.root / EXAMPLE_FILE}: accessory.{error}") from None
+
+
+def validate_inputs(specs: Sequence[ExampleSpec], cfg: dict[str, Any], output_dir: Path) -> None:
+    """All checks before Init, for every example of the run; the first mistake raises."""
+    check_config(cfg)
+    check_writable(output_dir, "output_dir")
+    check_writable(Path(cfg["store_dir"]).resolve(), "store_dir")
+    for spec in specs:
+        check_example(spec, cfg)

@@ -1,0 +1,108 @@
+"""The accessory against itself: an IPC barrier and continuous collision detection over its own primitives.
+
+Step 4 moves every vertex of the accessory, so a soft shell can fold onto itself. Its own
+vertex-face and edge-edge pairs enter a barrier and the CCD step bound, as IPC treats
+self-contact, on the **welded** accessory (coincident vertices merged: an unwelded seam is not a
+contact). Primitives that share a vertex never form a pair (ipctk excludes them). An input that
+already crosses itself keeps those crossings: the vertices within ``rings`` rings of both sides of
+each crossing form a zone (:func:`meshon.geometry.self_intersection.crossing_zones`), and pairs
+inside one zone are left out (ipctk's vertex-patch filter), so the barrier is finite at rest and
+the CCD sees only the pairs that could make a new crossing.
+
+The activation distance is ``h``, or half the smallest rest distance of a pair where the mesh is
+finer than that (so the rest shape feels no self-contact force); the kept separation is
+``min_distance`` (``kept_distance``), at most a quarter of that rest distance.
+"""
+
+from typing import Any
+
+import ipctk
+import numpy as np
+import torch
+
+from meshon.contact.ccd import motion_is_free, narrow_phase
+from meshon.contact.ipc_barrier import BarrierFunction
+from meshon.geometry.self_intersection import crossing_zones, self_crossings
+
+REST_GAP_FLOOR = 1e-9  # region units: pairs closer at rest than this (numerically touching) set no scale
+
+
+class SelfContact:
+    """Barrier (a :class:`~meshon.contact.potential.ContactPotential`) and path check of the accessory's own pairs."""
+
+    def __init__(self, rest: np.ndarray, faces: np.ndarray, edges: np.ndarray, h: float, min_distance: float,
+                 rings: int, ccd_tolerance: float, area_weighted: bool = False) -> None:
+        n = len(rest)
+        self.area_weighted = area_weighted
+        self.narrow_phase = narrow_phase(ccd_tolerance)
+        self.faces = np.ascontiguousarray(faces, dtype=np.int32)
+        self.crossings = self_crossings(rest, faces, edges)  # (K, 2) the input's own crossings
+        zones = crossing_zones(faces, edges, self.crossings, n, rings)
+        patches = np.arange(n, dtype=np.int32)
+        patches[zones >= 0] = n + zones[zones >= 0]  # one patch per zone: pairs inside a zone are left out
+        self.excluded_vertices = int((zones >= 0).sum())
+        self.mesh = ipctk.CollisionMesh(np.asarray(rest, np.float64), np.ascontiguousarray(edges, dtype=np.int32),
+                                        self.faces)
+        self.mesh.can_collide = ipctk.make_vertex_patches_filter(patches)
+        self._last: tuple[np.ndarray, float, np.ndarray, Any] | None = None  # (x, dhat, vertices, collisions)
+        rest_gap = max(self._smallest_distance(rest, h), REST_GAP_FLOOR)  # h: no pair closer than h at rest
+        self.rest_gap = rest_gap
+        self.h = h if rest_gap >= h else 0.5 * rest_gap
+        self.kept_distance = min(min_distance, 0.25 * rest_gap)  # every step keeps own pairs this far apart
+        self.potential = ipctk.BarrierPotential(self.h, 1.0 / (2.0 * self.h * self.h))
+
+    def _collisions(self, x: np.ndarray, dhat: float) -> tuple[np.ndarray, Any]:
+        last = self._last
+        if last is not None and last[1] == dhat and np.array_equal(last[0], x):
+            return last[2], last[3]  # the shape the line search just evaluated (the next step starts there)
+        vertices = np.asfortranarray(x, dtype=np.float64)
+        collisions = ipctk.NormalCollisions()
+        collisions.use_area_weighting = self.area_weighted
+        collisions.build(self.mesh, vertices, dhat)
+        self._last = (np.array(x, copy=True), dhat, vertices, collisions)
+        return vertices, collisions
+
+    def _smallest_distance(self, x: np.ndarray, dhat: float) -> float:
+        """Smallest pair distance if below ``dhat``, else ``dhat``."""
+        vertices, collisions = self._collisions(x, dhat)
+        if len(collisions) == 0:
+            return dhat
+        return float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices)))
+
+    def min_distance_at(self, x: np.ndarray) -> float:
+        """Smallest distance between two of the accessory's own primitives at x (V, 3), if below h (else h)."""
+        return self._smallest_distance(x, self.h)
+
+    def value_and_gradient(self, x: np.ndarray, surface: Any = None) -> tuple[float, np.ndarray]:
+        vertices, collisions = self._collisions(x, self.h)
+        if len(collisions) == 0:
+            return 0.0, np.zeros_like(x)
+        value = float(self.potential(collisions, self.mesh, vertices))
+        return value, np.asarray(self.potential.gradient(collisions, self.mesh, vertices)).reshape(-1, 3)
+
+    def __call__(self, x: torch.Tensor, surface: Any = None) -> torch.Tensor:
+        """Differentiable self-contact barrier of the accessory's vertices x (V, 3)."""
+        return BarrierFunction.apply(x, self, surface)
+
+    def min_distance(self, x: np.ndarray, surface: Any = None) -> float:  # the ContactPotential interface
+        return self.min_distance_at(x)
+
+    def stepsize(self, start: np.ndarray, end: np.ndarray, faces: Any = None, surface: Any = None,
+                 start_separation: float | None = None) -> float:
+        """Largest t in [0, 1] such that start + t (end - start) keeps every own pair ``kept_distance`` apart."""
+        v0, v1 = np.asfortranarray(start, np.float64), np.asfortranarray(end, np.float64)
+        required = self.kept_distance
+        separation = self.min_distance_at(start) if start_separation is None else start_separation
+        if separation < required:  # a start already closer (after a clamp) may move away, not closer
+            required = 0.5 * separation
+        if motion_is_free(start, end, separation, required, movers=2):  # too short to close any pair
+            return 1.0
+        return float(ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, min_distance=required,
+                                                          narrow_phase_ccd=self.narrow_phase))
+
+    def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: Any = None, surface: Any = None) -> bool:
+        return self.stepsize(start, end) >= 1.0
+
+    def intersects(self, x: np.ndarray) -> bool:
+        """Whether the accessory at x crosses itself outside its own input crossings (exact)."""
+        return bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))

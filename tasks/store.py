@@ -1,0 +1,58 @@
+"""The store shared by runs, processes, machines and users: one folder per computed result, one lock per key.
+
+Layout: ``<store>/stages/<stage>/<key>/`` (a stage's artifacts and ``record.json``),
+``<store>/evaluations/<key>/``, ``<store>/prefect/`` (Prefect's cache records) and
+``<store>/locks/`` (one lock file per key). A result folder appears in one rename when it is
+complete (:func:`meshon.io.atomic.atomic_directory`); computing it holds its key's lock, so two
+processes that start the same stage at once compute it once: the second waits, then reads the
+first one's record. The locks are ``flock`` locks (the ``filelock`` package): the kernel releases
+them when their process dies, so a killed run never blocks the next one. On a filesystem
+without ``flock`` filelock falls back to lock files, which a killed run leaves behind (remove
+the ``.lock`` file it names). Files and folders are created as the umask allows: with a group
+umask (``umask 002``) and a setgid store folder, the whole group shares the store.
+"""
+
+import contextlib
+import logging
+import os
+import socket
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from filelock import FileLock, Timeout
+
+log = logging.getLogger("meshon.tasks")
+
+LOCKS = "locks"
+
+
+@contextlib.contextmanager
+def key_lock(store: str | Path, kind: str, name: str, key: str) -> Iterator[None]:
+    """Hold the lock of one result (``kind``: stages or evaluations; ``name``: the stage) while computing it."""
+    path = Path(store) / LOCKS / kind / name / f"{key}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(path)
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        log.info("%s %s: another process is computing it; waiting for %s", name, key, path)
+        tic = time.perf_counter()
+        lock.acquire()
+        log.info("%s %s: waited %.1f s", name, key, time.perf_counter() - tic)
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+def provenance() -> dict[str, Any]:
+    """Who computes a result: host, process and time (recorded in its record)."""
+    return {"host": socket.gethostname(), "pid": os.getpid(), "time": time.time()}
+
+
+def computed_here(record: dict[str, Any]) -> bool:
+    """Whether this process computed ``record`` (else another run did, and this one reused it)."""
+    who = record.get("computed_by") or {}
+    return who.get("host") == socket.gethostname() and who.get("pid") == os.getpid()

@@ -1,0 +1,60 @@
+"""Self-contact: a folded strip repels itself, a motion through itself is stopped, an input's own crossings are kept out."""
+
+import numpy as np
+import torch
+import trimesh
+
+from meshon.contact.self_contact import SelfContact
+from meshon.geometry.self_intersection import WeldedMesh
+from tests.conftest import compose_config, sheet
+
+CCD_TOLERANCE = compose_config()["step4"]["ccd_tolerance"]
+
+
+def _two_layers(gap: float) -> WeldedMesh:
+    """Two parallel square sheets ``gap`` apart, as one mesh (a strip folded onto itself)."""
+    top, bottom = sheet(n=8, size=1.0), sheet(n=8, size=1.0)
+    top.apply_translation([0.0, 0.0, gap])
+    both = trimesh.util.concatenate([bottom, top])
+    return WeldedMesh.of(np.asarray(both.vertices), np.asarray(both.faces))
+
+
+def test_layers_within_reach_repel_and_the_rest_shape_feels_nothing():
+    mesh = _two_layers(0.05)
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.1, min_distance=1e-4, rings=2, ccd_tolerance=CCD_TOLERANCE)
+    assert contact.h == 0.025 and contact.rest_gap == 0.05  # finer than h: half the rest gap activates
+    x = torch.tensor(mesh.vertices, requires_grad=True)
+    assert float(contact(x)) == 0.0
+    closer = mesh.vertices.copy()
+    top = closer[:, 2] > 0.01
+    closer[top, 2] -= 0.04  # 0.01 apart
+    x = torch.tensor(closer, requires_grad=True)
+    value = contact(x)
+    value.backward()
+    assert float(value) > 0 and (x.grad[top, 2] < 0).all()  # gradient descent lifts the top layer
+    assert np.isclose(contact.min_distance_at(closer), 0.01)
+
+
+def test_a_motion_through_itself_is_stopped():
+    mesh = _two_layers(0.05)
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.1, min_distance=1e-4, rings=2, ccd_tolerance=CCD_TOLERANCE)
+    through = mesh.vertices.copy()
+    through[through[:, 2] > 0.01, 2] -= 0.1  # the top layer ends 0.05 under the bottom one
+    assert not contact.intersects(through)  # the end alone looks fine
+    t = contact.stepsize(mesh.vertices, through)
+    assert 0.45 < t < 0.5 and not contact.step_is_free(mesh.vertices, through)
+
+
+def test_an_input_that_crosses_itself_keeps_those_crossings_and_gains_none():
+    a, b = trimesh.creation.icosphere(2), trimesh.creation.icosphere(2)
+    b.apply_translation([1.5, 0.0, 0.0])  # two balls overlapping near x = 0.75
+    both = trimesh.util.concatenate([a, b])
+    mesh = WeldedMesh.of(np.asarray(both.vertices), np.asarray(both.faces))
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.05, min_distance=1e-4, rings=2, ccd_tolerance=CCD_TOLERANCE)
+    assert len(contact.crossings) > 0 and contact.excluded_vertices > 0
+    assert not contact.intersects(mesh.vertices)  # the input's own crossings do not count ...
+    assert np.isfinite(contact.value_and_gradient(mesh.vertices)[0])  # ... nor make the barrier infinite
+    pushed = mesh.vertices.copy()
+    far = pushed[:, 0] > 2.2
+    pushed[far] -= [3.4, 0.0, 0.0]  # a far cap through the other ball's far side: a new crossing
+    assert contact.intersects(pushed)
