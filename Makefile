@@ -35,7 +35,7 @@ demo: $(STAMP)  ## fit the MakeHuman fedora on the MakeHuman head; outputs in ou
 	$(BIN)/python -m flows.compose example=hat_head_makehuman output_dir=outputs/demo
 
 test: $(STAMP) lint  ## lint, import layers, type check, then the test suite (CPU, under 10 minutes)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal
 
 benchmark: $(STAMP)  ## every built-in example x every method (ours, ablation, 4 baselines): tables + report in outputs/benchmark/
 	$(BIN)/python -m flows.benchmark dataset=demo

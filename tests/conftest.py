@@ -2,6 +2,7 @@
 
 import copy
 import functools
+import os
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,11 @@ from flows.config import register_configs, to_plain
 from meshon.core.mesh import TriangleMesh
 from meshon.core.problem import CompositionProblem, RegionConfig
 
+if os.environ.get("PYTEST_XDIST_WORKER"):  # `make test` runs two workers on two cores: one torch thread each
+    import torch
+
+    torch.set_num_threads(1)
+
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLES = REPO / "data" / "examples"
 MESHES = REPO / "data" / "meshes"
@@ -25,7 +31,10 @@ FAST = [
     "step2.n_candidates=20",
     "step2.timesteps=8",
     "step3.iterations=40",
+    "step1.restart_angle=0",
+    "step3.settle_iterations=10",
     "step4.iterations=30",
+    "step4.settle_iterations=10",
     "progress=false",
 ]
 
@@ -40,6 +49,26 @@ def _composed(name: str, overrides: tuple[str, ...]) -> dict[str, Any]:
 def compose_config(*overrides: str, name: str = "compose") -> dict[str, Any]:
     """``conf/<name>.yaml`` composed as the entry points compose it, as plain containers (a fresh copy)."""
     return copy.deepcopy(_composed(name, overrides))
+
+
+@pytest.fixture(scope="session")
+def prefect_server():
+    """One temporary Prefect server for every flow test of the run."""
+    from prefect.testing.utilities import prefect_test_harness
+
+    with prefect_test_harness(server_startup_timeout=120):
+        yield
+
+
+@pytest.fixture
+def flow_env(prefect_server, tmp_path) -> dict[str, str]:
+    """The environment of a ``python -m flows...`` subprocess: it talks to the test's Prefect server (as users
+    who share one do) instead of starting its own, which would cost each subprocess tens of seconds."""
+    from prefect.settings import PREFECT_API_URL
+
+    env = {**os.environ, "PREFECT_HOME": str(tmp_path / "prefect_home"), "HF_HUB_OFFLINE": "1"}
+    env["PREFECT_API_URL"] = str(PREFECT_API_URL.value())
+    return env
 
 
 @pytest.fixture(scope="session")

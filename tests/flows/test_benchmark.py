@@ -1,7 +1,6 @@
 """The benchmark flow: every example x method evaluated and tabulated, fully cached on a re-run, resumable; sweeps."""
 
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -101,21 +100,22 @@ def test_dataset_files_and_ablation_plans(tmp_path):
         ablation_plan("step9", cfg)
 
 
-def test_a_two_value_sweep_gives_one_table_with_a_row_per_value(tmp_path):
+def test_a_sweep_gives_one_table_with_a_row_per_value_and_a_failed_job_marked(tmp_path, flow_env):
     dataset = tmp_path / "tiny.yaml"
     dataset.write_text(f"examples: [{EXAMPLES / 'torus_capsule'}]\n")
     sweep = tmp_path / "sweep"
-    env = {**os.environ, "PREFECT_HOME": str(tmp_path / "prefect_home"), "HF_HUB_OFFLINE": "1"}
     command = [sys.executable, "-m", "flows.benchmark", "--multirun", f"dataset_file={dataset}", "methods=[ours]",
                f"store_dir={tmp_path / 'store'}", f"hydra.sweep.dir={sweep}", "evaluation.semantic.enabled=false",
                "evaluation.render.width=32", "evaluation.render.height=32", "report=false", "export=[]",
-               *FAST, "step3.barrier_h=0.005,0.01"]
-    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, timeout=400)
-    assert done.returncode == 0, done.stderr[-3000:]
-    summary = pd.read_csv(sweep / "sweep_summary.csv")
-    assert sorted(summary["step3.barrier_h"]) == [0.005, 0.01] and summary["examples"].eq(1).all()
-    assert summary["intersecting_faces"].eq(0).all()
-    assert "step3.barrier_h" in (sweep / "sweep_summary.md").read_text()
+               *FAST, "pipeline=[init,step1,step2]", "step2.n_candidates=20,0"]  # the second value is invalid
+    done = subprocess.run(command, cwd=REPO, env=flow_env, capture_output=True, text=True, timeout=400)
+    assert done.returncode == 1, done.stderr[-3000:]  # the sweep ran to its end and says a job failed
+    summary = pd.read_csv(sweep / "sweep_summary.csv").set_index("step2.n_candidates")
+    assert sorted(summary.index) == [0, 20]
+    assert summary.loc[20, "status"] == "ok" and summary.loc[20, "examples"] == 1
+    assert summary.loc[20, "intersecting_faces"] == 0
+    assert summary.loc[0, "status"].startswith("failed: ConfigError:") and "n_candidates" in summary.loc[0, "status"]
+    assert "step2.n_candidates" in (sweep / "sweep_summary.md").read_text()
     assert len(pd.read_csv(sweep / "sweep_results.csv")) == 2
     again = aggregate_sweep(sweep)  # by hand, the same table
-    assert again["step3.barrier_h"].tolist() == summary["step3.barrier_h"].tolist()
+    assert again["step2.n_candidates"].tolist() == summary.index.tolist()

@@ -10,12 +10,11 @@ import time
 from tests.conftest import EXAMPLES, FAST, REPO
 
 
-def test_a_killed_run_resumes_where_it_stopped(tmp_path):
+def test_a_killed_run_resumes_where_it_stopped(tmp_path, flow_env):
     store, out = tmp_path / "store", tmp_path / "out"
     command = [sys.executable, "-m", "flows.compose", f"example_dir={EXAMPLES / 'torus_capsule'}",
                f"output_dir={out}", f"store_dir={store}", *FAST]
-    env = {**os.environ, "PREFECT_HOME": str(tmp_path / "prefect_home")}
-    env.pop("PREFECT_API_URL", None)
+    env = flow_env
     run = subprocess.Popen(command, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     interrupted = None

@@ -22,20 +22,19 @@ def test_the_benchmark_stages_run_on_a_dask_local_cluster(tmp_path, monkeypatch)
     cfg = compose_config(*FAST, f"store_dir={tmp_path / 'store'}", "methods=[ours,best_icp]", "baseline.initializations=2",
                          "evaluation.semantic.enabled=false", "report=false", "export=[]", "evaluation.render.width=32",
                          "evaluation.render.height=32", "task_runner.name=dask", "task_runner.n_workers=1",
-                         "pipeline=[init,step1]", name="benchmark")
+                         "pipeline=[init,step1,step2]", name="benchmark")
     rows = run_benchmark([EXAMPLES / "torus_capsule"], cfg, tmp_path / "out")
     table = pd.read_csv(tmp_path / "out" / "results.csv")
     assert [r["status"] for r in rows] == ["ok", "ok"] and list(table["method"]) == ["ours", "best_icp"]
     assert bool(table.set_index("method").loc["ours", "intersection_free"])
     records = list((tmp_path / "store" / "stages").glob("*/*/record.json"))
     hosts = {json.loads(p.read_text())["computed_by"]["pid"] for p in records}
-    assert len(records) == 3 and os.getpid() not in hosts  # computed in the cluster's worker processes
+    assert len(records) == 4 and os.getpid() not in hosts  # computed in the cluster's worker processes
 
 
-def test_a_sweep_job_runs_through_submitits_local_executor(tmp_path):
+def test_a_sweep_job_runs_through_submitits_local_executor(tmp_path, flow_env):
     sweep = tmp_path / "sweep"
-    env = {**os.environ, "PREFECT_HOME": str(tmp_path / "prefect_home")}
-    env.pop("PREFECT_API_URL", None)
+    env = flow_env
     command = [sys.executable, "-m", "flows.compose", "--multirun", "hydra/launcher=submitit_local",
                f"hydra.sweep.dir={sweep}", "hydra.launcher.timeout_min=10", f"example_dir={EXAMPLES / 'torus_capsule'}",
                f"store_dir={tmp_path / 'store'}", *FAST, "pipeline=[init]"]

@@ -6,7 +6,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 from tasks.store import computed_here, key_lock, provenance
 from tests.conftest import EXAMPLES, FAST, REPO
@@ -37,10 +36,9 @@ def test_a_record_tells_whether_this_process_computed_it():
     assert not computed_here({})
 
 
-def test_two_runs_started_together_on_one_store_compute_each_stage_once(tmp_path):
+def test_two_runs_started_together_on_one_store_compute_each_stage_once(tmp_path, flow_env):
     store = tmp_path / "store"
-    env = {**os.environ, "PREFECT_HOME": str(tmp_path / "prefect_home"), "MESHON_EARLY_PREFECT_SERVER": "1"}
-    env.pop("PREFECT_API_URL", None)
+    env = flow_env
     runs = [subprocess.Popen([sys.executable, "-m", "flows.compose", f"example_dir={EXAMPLES / 'torus_capsule'}",
                               f"output_dir={tmp_path / f'out{k}'}", f"store_dir={store}", *FAST,
                               "pipeline=[init,step1,step2]"],

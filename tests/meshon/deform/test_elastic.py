@@ -14,6 +14,7 @@ from meshon.deform.bending import BendingRest, bending_energy, dihedral_change
 from meshon.deform.config import Step4Config
 from meshon.deform.elastic import elastic_deform
 from meshon.geometry.normalize import deformed_problem
+from meshon.geometry.self_intersection import WeldedMesh, new_crossings
 from meshon.metrics import pose_metrics
 from tests.conftest import problem_of
 
@@ -40,9 +41,8 @@ def test_a_soft_shell_does_not_crumple_onto_the_base(cfg):
     region = np.flatnonzero(head.triangles_center[:, 1] > 0.3)
     problem = problem_of(head, dome, region, material={"E": 1e3, "nu": 0.3})
     pose = problem.frames.matrix_to_pose(np.eye(4))
-    results = {t: elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "iterations": 60,
-                                                                           "thickness": t}))
-               for t in (0.0, 0.1)}
+    short = {**cfg["step4"], "iterations": 60, "settle_iterations": 0}
+    results = {t: elastic_deform(problem, StageStart(pose), Step4Config(**{**short, "thickness": t})) for t in (0.0, 0.1)}
     rest = pose.apply(problem.accessory_vertices)
     hinge_rest = BendingRest(rest, problem.accessory_faces, 1e-12)
     curvature_change, sharpest_fold = {}, {}
@@ -78,3 +78,48 @@ def test_sds_weight_without_a_guidance_model_is_a_clear_error(cfg):
     problem, pose = _loose_ring()
     with pytest.raises(ValueError, match="SDS guidance"):
         elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "sds_weight": 1.0}))
+
+
+def test_an_accessory_that_crosses_itself_keeps_those_crossings_and_gains_none(cfg):
+    """Two overlapping soft balls as one accessory over a head: their own crossing is left out of the barrier."""
+    head = trimesh.creation.icosphere(3, 1.0)
+    balls = trimesh.util.concatenate([trimesh.creation.icosphere(2, 0.3).apply_translation([x, 0.0, 1.33])
+                                      for x in (-0.2, 0.2)])
+    region = np.flatnonzero(head.triangles_center[:, 2] > 0.6)
+    problem = problem_of(head, balls, region, material="wool")
+    pose = problem.frames.matrix_to_pose(np.eye(4))
+    result = elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "iterations": 40,
+                                                                       "settle_iterations": 0}))
+    assert result.metrics["self_contact_excluded_vertices"] > 0 and result.metrics["iterations"] > 0
+    rest = WeldedMesh.of(pose.apply(problem.accessory_vertices), problem.accessory_faces)
+    assert len(new_crossings(rest, rest.moved(result.vertices), rings=2)) == 0
+    metrics = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())
+    assert metrics["intersection_free"] and metrics["accessory_self_intersecting"]
+    assert metrics["accessory_self_intersections_new"] == 0
+    assert np.abs(result.vertices - pose.apply(problem.accessory_vertices)).max() > 1e-3  # it did deform
+
+
+def test_a_stiff_ring_that_cannot_fit_tighter_keeps_step3s_shape(torus_problem, torus_chain, cfg):
+    """The steel ring built-in: Step 4 never returns a looser fit than Step 3's, it returns Step 3's shape."""
+    pose = torus_chain["step3"].pose
+    result = elastic_deform(torus_problem, StageStart(pose), Step4Config(**cfg["step4"]))
+    rest = pose.apply(torus_problem.accessory_vertices)
+    before = pose_metrics(torus_problem, pose)["region_gap_median"]
+    after = pose_metrics(deformed_problem(torus_problem, result.vertices), Pose.identity())["region_gap_median"]
+    assert after <= before + 1e-12
+    assert result.metrics["kept_start"] and np.allclose(result.vertices, rest, atol=1e-9)
+
+
+def test_a_felt_ring_converges_to_the_same_fit_from_a_start_perturbed_by_1e12(torus_problem, torus_chain, cfg):
+    """Stability on the ring built-in made of felt (so that Step 4 deforms it): the converged result does not jump
+    with rounding noise, keeps its volume and ends tighter than Step 3."""
+    problem = replace(torus_problem, accessory_material="felt")
+    pose = torus_chain["step3"].pose
+    config = Step4Config(**cfg["step4"])
+    runs = [elastic_deform(problem, StageStart(Pose(pose.rotation, pose.translation + e, pose.scale)), config)
+            for e in (0.0, 1e-12)]
+    assert all(run.metrics["converged"] for run in runs)
+    assert np.abs(runs[0].vertices - runs[1].vertices).max() <= 1e-3 * problem.base_diagonal
+    assert abs(runs[0].metrics["volume_change"]) <= 0.05 and not runs[0].metrics["kept_start"]
+    before = pose_metrics(problem, pose)["region_gap_median"]
+    assert pose_metrics(deformed_problem(problem, runs[0].vertices), Pose.identity())["region_gap_median"] < before
