@@ -5,12 +5,17 @@ The criteria of the foundation issue, all on the files as written:
   * no accessory vertex inside the base (generalized winding number > 0.5, libigl);
   * tight: 10th percentile of accessory-vertex-to-base distances < 1% of the base bbox diagonal;
   * on the region: of the accessory vertices within 2% of the diagonal of the base, most are
-    closest to a highlighted face.
+    closest to a highlighted face;
+  * no new self-crossing: triangle pairs of the accessory (welded, sharing no vertex) that cross
+    each other after the fit and did not before (libigl's exact triangle-triangle test).
 """
 
 import igl
 import ipctk
 import numpy as np
+from scipy.spatial import cKDTree
+
+WELD = 1e-9  # coincident vertices: closer than this fraction of the bounding-box diagonal
 
 
 def ipc_intersects(base_v: np.ndarray, base_f: np.ndarray, acc_v: np.ndarray, acc_f: np.ndarray) -> bool:
@@ -28,6 +33,40 @@ def vertices_inside(base_v: np.ndarray, base_f: np.ndarray, points: np.ndarray) 
     """Generalized winding number > 0.5 (robust on open meshes)."""
     w = igl.fast_winding_number(np.asarray(base_v, float), np.asarray(base_f, np.int64), np.asarray(points, float))
     return w > 0.5
+
+
+def weld_map(vertices: np.ndarray) -> np.ndarray:
+    """(V,) one id per group of coincident vertices (UV and normal seams welded)."""
+    v = np.asarray(vertices, float)
+    diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) or 1.0
+    return np.unique(np.round(v / (WELD * diag)), axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def self_crossing_pairs(vertices: np.ndarray, faces: np.ndarray, weld: np.ndarray) -> set[tuple[int, int]]:
+    """(i, j), i < j: faces that share no welded vertex and cross each other (exact triangle-triangle test)."""
+    v, f = np.asarray(vertices, float), weld[np.asarray(faces, np.int64)]  # (V, 3), (F, 3) welded ids
+    tris = v[np.asarray(faces, np.int64)]  # (F, 3, 3)
+    centers = tris.mean(axis=1)
+    radius = float(np.linalg.norm(tris - centers[:, None], axis=2).max())
+    candidates = cKDTree(centers).query_pairs(2.0 * radius, output_type="ndarray")  # (C, 2)
+    a, b = candidates[:, 0], candidates[:, 1]
+    lo, hi = tris.min(axis=1), tris.max(axis=1)
+    overlap = ((lo[a] <= hi[b]) & (lo[b] <= hi[a])).all(axis=1)
+    shared = (f[a][:, :, None] == f[b][:, None, :]).any(axis=(1, 2))
+    keep = overlap & ~shared
+    crossing = set()
+    for i, j in candidates[keep]:
+        hit, _, _, _ = igl.tri_tri_intersection_test_3d(*(tris[i, k:k + 1] for k in range(3)),
+                                                        *(tris[j, k:k + 1] for k in range(3)))
+        if hit:
+            crossing.add((int(min(i, j)), int(max(i, j))))
+    return crossing
+
+
+def new_self_crossings(input_v: np.ndarray, fitted_v: np.ndarray, faces: np.ndarray) -> int:
+    """Crossing triangle pairs of the fitted accessory that did not cross in the input (same faces, welded alike)."""
+    weld = weld_map(input_v)
+    return len(self_crossing_pairs(fitted_v, faces, weld) - self_crossing_pairs(input_v, faces, weld))
 
 
 def check_composition(

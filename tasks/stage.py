@@ -125,6 +125,8 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
     vertices_file = None
     if result.vertices is None:
         metrics = pose_metrics(problem, result.pose)
+        # a rigid stage changes the accessory's volume only through its scale (relative to the stage's start)
+        metrics["volume_change"] = (result.pose.scale / start.pose.scale) ** 3 - 1.0 if start.pose else 0.0
         write_fitted_accessory(accessory, matrix, folder / fitted)
     else:
         metrics = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())

@@ -110,11 +110,11 @@ def test_a_stiff_ring_that_cannot_fit_tighter_keeps_step3s_shape(torus_problem, 
     assert result.metrics["kept_start"] and np.allclose(result.vertices, rest, atol=1e-9)
 
 
-def test_a_felt_ring_converges_to_the_same_fit_from_a_start_perturbed_by_1e12(torus_problem, torus_chain, cfg):
-    """Stability on the ring built-in made of felt (so that Step 4 deforms it): the converged result does not jump
-    with rounding noise, keeps its volume and ends tighter than Step 3."""
-    problem = replace(torus_problem, accessory_material="felt")
-    pose = torus_chain["step3"].pose
+def test_a_felt_ring_converges_to_the_same_fit_from_a_start_perturbed_by_1e12(cfg):
+    """Stability: the converged result does not jump with rounding noise, keeps its volume and ends tighter.
+    (``python -m benchmarks.step4_stability`` checks the same on every built-in example.)"""
+    problem, pose = _loose_ring()
+    problem = replace(problem, accessory_material="felt")
     config = Step4Config(**cfg["step4"])
     runs = [elastic_deform(problem, StageStart(Pose(pose.rotation, pose.translation + e, pose.scale)), config)
             for e in (0.0, 1e-12)]
