@@ -22,15 +22,16 @@ from meshon.render.config import RenderConfig
 from meshon.render.raycast import render_views
 
 STAGES = ("step3_rigid_finetune", "step4_elastic")
-SURROUNDING = 0.75  # base faces within this many accessory diagonals of the accessory's centre are drawn
+SURROUNDING = 0.6  # base faces within this many accessory diagonals of the accessory's centre are drawn
 
 
-def around(base_v: np.ndarray, base_f: np.ndarray, accessory_v: np.ndarray) -> np.ndarray:
-    """The base faces near the accessory (so that the views frame the accessory, not the whole base)."""
+def around(base_v: np.ndarray, base_f: np.ndarray, accessory_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The part of the base near the accessory (so that the views frame the accessory, not the whole base)."""
     center = accessory_v.mean(axis=0)
     reach = SURROUNDING * float(np.linalg.norm(accessory_v.max(axis=0) - accessory_v.min(axis=0)))
-    near = np.linalg.norm(base_v[base_f].mean(axis=1) - center, axis=1) < reach
-    return base_f[near]
+    faces = base_f[np.linalg.norm(base_v[base_f].mean(axis=1) - center, axis=1) < reach]  # (F', 3)
+    used, compact = np.unique(faces, return_inverse=True)
+    return base_v[used], compact.reshape(faces.shape)
 
 
 def main() -> None:
@@ -46,8 +47,8 @@ def main() -> None:
         rows = []
         for stage in STAGES:
             fitted = load_mesh(next((folder / "stages" / stage).glob("fitted_accessory.*")))
-            faces = around(example.base.vertices, example.base.faces, fitted.vertices)
-            views = render_views([(example.base.vertices, faces), (fitted.vertices, fitted.faces)], render)
+            views = render_views([around(example.base.vertices, example.base.faces, fitted.vertices),
+                                  (fitted.vertices, fitted.faces)], render)
             rows.append(np.concatenate(views, axis=1))
         path = save_png(np.concatenate(rows, axis=0), args.output / f"{folder.name}.png")
         print(path)  # noqa: T201

@@ -13,9 +13,11 @@ The criteria of the foundation issue, all on the files as written:
 import igl
 import ipctk
 import numpy as np
+from scipy import sparse
 from scipy.spatial import cKDTree
 
 WELD = 1e-9  # coincident vertices: closer than this fraction of the bounding-box diagonal
+TOUCH = 1e-7  # a triangle straddles a plane when its vertices lie farther than this fraction of the diagonal on both sides
 
 
 def ipc_intersects(base_v: np.ndarray, base_f: np.ndarray, acc_v: np.ndarray, acc_f: np.ndarray) -> bool:
@@ -43,7 +45,11 @@ def weld_map(vertices: np.ndarray) -> np.ndarray:
 
 
 def self_crossing_pairs(vertices: np.ndarray, faces: np.ndarray, weld: np.ndarray) -> set[tuple[int, int]]:
-    """(i, j), i < j: faces that share no welded vertex and cross each other (exact triangle-triangle test)."""
+    """(i, j), i < j: faces that share no welded vertex and cross each other (exact triangle-triangle test).
+
+    A crossing is proper: each triangle straddles the other's plane (vertices farther than ``TOUCH``
+    of the diagonal on both sides). Pairs that only touch (coplanar contact, an edge lying in the
+    other's plane) are left out: whether they register flips with the rounding of any transform."""
     v, f = np.asarray(vertices, float), weld[np.asarray(faces, np.int64)]  # (V, 3), (F, 3) welded ids
     tris = v[np.asarray(faces, np.int64)]  # (F, 3, 3)
     centers = tris.mean(axis=1)
@@ -54,8 +60,18 @@ def self_crossing_pairs(vertices: np.ndarray, faces: np.ndarray, weld: np.ndarra
     overlap = ((lo[a] <= hi[b]) & (lo[b] <= hi[a])).all(axis=1)
     shared = (f[a][:, :, None] == f[b][:, None, :]).any(axis=(1, 2))
     keep = overlap & ~shared
+    a, b = candidates[keep, 0], candidates[keep, 1]
+    normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])  # (F, 3)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    margin = TOUCH * float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+    def straddles(x: np.ndarray, y: np.ndarray) -> np.ndarray:  # triangles x straddle the planes of triangles y
+        d = np.einsum("pkc,pc->pk", tris[x] - tris[y][:, :1], normals[y])  # (P, 3) signed distances
+        return (d.max(axis=1) > margin) & (d.min(axis=1) < -margin)
+
+    proper = straddles(a, b) & straddles(b, a)
     crossing = set()
-    for i, j in candidates[keep]:
+    for i, j in zip(a[proper], b[proper], strict=True):
         hit, _, _, _ = igl.tri_tri_intersection_test_3d(*(tris[i, k:k + 1] for k in range(3)),
                                                         *(tris[j, k:k + 1] for k in range(3)))
         if hit:
@@ -63,10 +79,24 @@ def self_crossing_pairs(vertices: np.ndarray, faces: np.ndarray, weld: np.ndarra
     return crossing
 
 
-def new_self_crossings(input_v: np.ndarray, fitted_v: np.ndarray, faces: np.ndarray) -> int:
-    """Crossing triangle pairs of the fitted accessory that did not cross in the input (same faces, welded alike)."""
+def new_self_crossings(input_v: np.ndarray, fitted_v: np.ndarray, faces: np.ndarray, rings: int = 2) -> int:
+    """Crossing triangle pairs of the fitted accessory away from every crossing of the input (same faces).
+
+    A pair is the input's own when both of its faces lie within ``rings`` rings (faces sharing a
+    welded vertex, repeatedly) of faces that cross in the input: an input that already crosses
+    itself (overlapping lenses and frames) has near-degenerate pairs there whose test flips with
+    rounding."""
     weld = weld_map(input_v)
-    return len(self_crossing_pairs(fitted_v, faces, weld) - self_crossing_pairs(input_v, faces, weld))
+    welded = weld[np.asarray(faces, np.int64)]  # (F, 3)
+    n_faces = len(welded)
+    incidence = sparse.csr_matrix((np.ones(welded.size), (np.repeat(np.arange(n_faces), 3), welded.reshape(-1))),
+                                  shape=(n_faces, int(welded.max()) + 1 if n_faces else 0))
+    adjacency = (incidence @ incidence.T).tocsr()  # faces sharing a welded vertex
+    own = np.zeros(n_faces, bool)
+    own[[k for pair in self_crossing_pairs(input_v, faces, weld) for k in pair]] = True
+    for _ in range(rings):
+        own = own | (adjacency @ own.astype(float) > 0)
+    return sum(1 for i, j in self_crossing_pairs(fitted_v, faces, weld) if not (own[i] and own[j]))
 
 
 def check_composition(

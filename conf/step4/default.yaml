@@ -4,7 +4,7 @@ defaults:
   - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
   - _self_
 
-iterations: 500              # cap on the L-BFGS iterations (it stops earlier when converged)
+iterations: 1000             # cap on the L-BFGS iterations (it stops earlier when converged: the felt hat needs ~620)
 convergence_tol: 1.0e-5      # converged: the loss fell by less than this fraction over convergence_window iterations
 convergence_window: 10
 memory: 10                   # L-BFGS pairs kept
