@@ -4,8 +4,8 @@ defaults:
   - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
   - _self_
 
-iterations: 1000             # cap on the L-BFGS iterations (it stops earlier when converged: the felt hat needs ~620)
-convergence_tol: 1.0e-5      # converged: the loss fell by less than this fraction over convergence_window iterations
+iterations: 1500             # cap on the L-BFGS iterations (it stops earlier when converged: the felt hat needs ~800)
+convergence_tol: 2.0e-6      # converged: the loss fell by less than this fraction over convergence_window iterations (1e-5 stops the felt hat ~0.1% of the base diagonal short)
 convergence_window: 10
 memory: 10                   # L-BFGS pairs kept
 step_size: 0.005             # a first step (no curvature known yet) moves no vertex farther than this, region units
