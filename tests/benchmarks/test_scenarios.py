@@ -5,7 +5,7 @@ import pytest
 from benchmarks.scenarios import run_scenario, write_scenario
 from tests.conftest import compose_config
 
-SHORT = ["progress=false", "init.search_iterations=10", "step1.iterations=100", "step2.n_candidates=30",
+SHORT = ["progress=false", "init.search_iterations=10", "step1.iterations=100", "step1.restart_angle=0", "step2.n_candidates=30",
          "step3.iterations=100", "step3.settle_iterations=20"]
 
 
