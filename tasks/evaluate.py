@@ -16,9 +16,9 @@ from prefect import task
 
 from evaluation.names import SCORES
 from meshon import code_version
-from meshon.io.atomic import atomic_directory, remove_temporaries, write_json
+from meshon.io.atomic import write_json
 from tasks.stage import load_problem
-from tasks.store import key_lock, provenance
+from tasks.store import compute_once, provenance
 
 RECORD = "evaluation.json"
 SEMANTIC_MODELS = ("clip", "clip_iqa", "vqa")
@@ -75,12 +75,8 @@ def evaluate_result(example: dict, record: dict, text: str, cfg: dict, store: st
 
     key = evaluation_key(record, cfg, text)
     out = Path(store) / "evaluations" / key
-    with key_lock(store, "evaluations", "evaluate", key):
-        if (out / RECORD).is_file():  # computed meanwhile by another process on the same store
-            return json.loads((out / RECORD).read_text())
-        remove_temporaries(out)
-        with atomic_directory(out) as folder:
-            return _evaluate(example, record, text, cfg, key, out, folder)
+    return compute_once(store, "evaluations", "evaluate", key, out, RECORD,
+                        lambda folder: _evaluate(example, record, text, cfg, key, out, folder))
 
 
 def _evaluate(example: dict, record: dict, text: str, cfg: dict, key: str, out: Path, folder: Path) -> dict:

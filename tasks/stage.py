@@ -20,10 +20,10 @@ from prefect import Task, task
 
 from meshon.core.stage import StageRecord
 from meshon.core.version import code_version
-from meshon.io.atomic import atomic_directory, remove_temporaries, write_json
+from meshon.io.atomic import write_json
 from meshon.io.example import load_example
 from meshon.pipeline import OnIntersectingStart, StageSpec
-from tasks.store import key_lock, provenance
+from tasks.store import compute_once, provenance
 
 # torch, Open3D and ipctk are imported only when a stage really runs (inside the functions below),
 # so a fully cached flow run starts in a few seconds.
@@ -84,16 +84,9 @@ def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, 
     """Run one stage from the upstream record (or read the record another process computed); return it as a dict."""
     key = stage_key(spec.name, example, upstream, cfg, on_intersecting_start)
     out = Path(store) / "stages" / spec.name / key
-    with key_lock(store, "stages", spec.name, key):
-        if (out / RECORD).is_file():  # computed meanwhile by another process on the same store
-            log.info("%s: computed by another run, reused from %s", spec.name, out)
-            return json.loads((out / RECORD).read_text())
-        remove_temporaries(out)  # left by a run that was killed while writing it
-        with atomic_directory(out) as folder:
-            record = _compute(spec, example, upstream, cfg, key, out, folder, on_intersecting_start, progress)
-    log.info("%s: %.1f s, intersection-free %s, region gap median %.4g", spec.name, record["seconds"],
-             record["metrics"]["intersection_free"], record["metrics"]["region_gap_median"])
-    return record
+    return compute_once(store, "stages", spec.name, key, out, RECORD,
+                        lambda folder: _compute(spec, example, upstream, cfg, key, out, folder, on_intersecting_start,
+                                                progress))
 
 
 def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, key: str, out: Path, folder: Path,
@@ -144,6 +137,8 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
         computed_by=provenance(),
     ).to_dict()
     write_json(folder / RECORD, record)
+    log.info("%s: %.1f s, intersection-free %s, region gap median %.4g", spec.name, record["seconds"],
+             record["metrics"]["intersection_free"], record["metrics"]["region_gap_median"])
     return record
 
 

@@ -13,15 +13,18 @@ umask (``umask 002``) and a setgid store folder, the whole group shares the stor
 """
 
 import contextlib
+import json
 import logging
 import os
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 from filelock import FileLock, Timeout
+
+from meshon.io.atomic import atomic_directory, remove_temporaries
 
 log = logging.getLogger("meshon.tasks")
 
@@ -45,6 +48,19 @@ def key_lock(store: str | Path, kind: str, name: str, key: str) -> Iterator[None
         yield
     finally:
         lock.release()
+
+
+def compute_once(store: str | Path, kind: str, name: str, key: str, out: Path, record_file: str,
+                 compute: Callable[[Path], dict[str, Any]]) -> dict[str, Any]:
+    """The record of result ``out``: read if another process has written it, else ``compute(folder)``
+    under the key's lock, with its artifacts written into ``folder`` and published as ``out`` in one rename."""
+    with key_lock(store, kind, name, key):
+        if (out / record_file).is_file():  # computed meanwhile by another process on the same store
+            log.info("%s: computed by another run, reused from %s", name, out)
+            return json.loads((out / record_file).read_text())
+        remove_temporaries(out)  # left by a run that was killed while writing it
+        with atomic_directory(out) as folder:
+            return compute(folder)
 
 
 def provenance() -> dict[str, Any]:

@@ -87,12 +87,11 @@ class SelfContact:
     def min_distance(self, x: np.ndarray, surface: Any = None) -> float:  # the ContactPotential interface
         return self.min_distance_at(x)
 
-    def stepsize(self, start: np.ndarray, end: np.ndarray, faces: Any = None, surface: Any = None,
-                 start_separation: float | None = None) -> float:
+    def stepsize(self, start: np.ndarray, end: np.ndarray) -> float:
         """Largest t in [0, 1] such that start + t (end - start) keeps every own pair ``kept_distance`` apart."""
         v0, v1 = np.asfortranarray(start, np.float64), np.asfortranarray(end, np.float64)
         required = self.kept_distance
-        separation = self.min_distance_at(start) if start_separation is None else start_separation
+        separation = self.min_distance_at(start)
         if separation < required:  # a start already closer (after a clamp) may move away, not closer
             required = 0.5 * separation
         if motion_is_free(start, end, separation, required, movers=2):  # too short to close any pair
@@ -100,7 +99,7 @@ class SelfContact:
         return float(ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, min_distance=required,
                                                           narrow_phase_ccd=self.narrow_phase))
 
-    def step_is_free(self, start: np.ndarray, end: np.ndarray, faces: Any = None, surface: Any = None) -> bool:
+    def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
         return self.stepsize(start, end) >= 1.0
 
     def intersects(self, x: np.ndarray) -> bool:

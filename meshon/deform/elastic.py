@@ -45,6 +45,7 @@ from meshon.contact.ipc_barrier import IPCBarrier
 from meshon.contact.safe_step import PathCheck, safe_step
 from meshon.contact.self_contact import SelfContact
 from meshon.core.certificate import OWN_CROSSING_RINGS
+from meshon.core.mesh import face_areas
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.core.stage import IntersectingStart, StageResult, StageStart
@@ -72,10 +73,8 @@ PRECONDITIONER_FLOOR = 1e-12  # keeps an elastic weight of 0 finite
 
 def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """A third of the area of every face at each of its vertices (V,)."""
-    tri = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     out = np.zeros(len(vertices))
-    np.add.at(out, faces.reshape(-1), np.repeat(area / 3.0, 3))
+    np.add.at(out, faces.reshape(-1), np.repeat(face_areas(vertices, faces) / 3.0, 3))
     return out
 
 
