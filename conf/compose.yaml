@@ -8,6 +8,7 @@ defaults:
   - step2: default
   - step3: default
   - step4: default
+  - vlm: gemini          # which VLM answers init.orientation=vlm (conf/vlm: gemini | openai | replay)
   - _self_
 
 example: null            # name of a built-in example in data/examples/

@@ -1,7 +1,8 @@
 """How a command reports failure: an input mistake is one line and exit status 2; a sweep job that fails is recorded.
 
 A run (``python -m flows.compose ...``) that meets an :class:`InputError` or :class:`ConfigError`
-prints ``error: <message>`` and exits with status 2; other failures keep their traceback (they
+prints ``error: <message>`` and exits with status 2 (a :class:`ServiceError`, a VLM server that gave
+no usable answer: status 3); other failures keep their traceback (they
 are bugs to report). ``MESHON_TRACEBACK=1`` (or Hydra's ``HYDRA_FULL_ERROR=1``) shows the
 traceback of input errors too. In a ``--multirun``, a job that fails does not stop the sweep: it
 writes ``failed.json`` (its one-line reason) into its folder, which the sweep summary reports
@@ -15,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from meshon.core.errors import ConfigError, InputError
+from meshon.core.errors import ConfigError, InputError, ServiceError
 from meshon.io.atomic import write_json
 
 log = logging.getLogger("meshon.flows")
@@ -42,7 +43,7 @@ def run_command(body: Callable[[], T], job_dir: Path, multirun: bool) -> T | Non
             log.exception("job failed: %s", one_line(error))
             write_json(job_dir / FAILED, {"reason": one_line(error), "type": type(error).__name__})
             return None
-        if isinstance(error, InputError | ConfigError) and not traceback_requested():
+        if isinstance(error, InputError | ConfigError | ServiceError) and not traceback_requested():
             print(f"error: {error}", file=sys.stderr)  # noqa: T201 - the one line the user reads
-            raise SystemExit(2) from None
+            raise SystemExit(3 if isinstance(error, ServiceError) else 2) from None
         raise

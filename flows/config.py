@@ -32,6 +32,7 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {  # group -> ("module:Class", 
     "region": ("meshon.core.problem:RegionConfig", ()),
     "baseline": ("meshon.baselines.config:BaselineConfig", ("method",)),  # the benchmark sets the method
     "evaluation": ("evaluation.config:EvaluationConfig", ()),
+    "vlm": ("meshon.vlm.config:VLMConfig", ()),
 }
 
 

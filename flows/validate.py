@@ -45,11 +45,36 @@ def check_config(cfg: dict[str, Any]) -> None:
     RegionConfig(**cfg["region"])
     for stage in stages:
         stage.spec.make_config(cfg[stage.section])
+    if "init" in cfg["pipeline"] and cfg["init"]["orientation"] == "vlm":
+        check_vlm(cfg["init"]["vlm"])
     if "baseline" in cfg:
         from meshon.baselines.config import BaselineConfig
 
         for method in (m for m in cfg.get("methods", []) if m.startswith(("best_", "ransac_"))):
             BaselineConfig(**cfg["baseline"], method=method)
+
+
+def check_vlm(section: dict[str, Any]) -> None:
+    """The VLM can be asked: its key is set, its SDK installed, its transcript readable (no request is sent)."""
+    from meshon.vlm.backends import api_key
+    from meshon.vlm.config import VLMConfig
+
+    vlm = VLMConfig(**section)
+    if vlm.backend == "replay":
+        from meshon.vlm.backends import ReplayBackend
+
+        ReplayBackend(vlm)
+        return
+    api_key(vlm)
+    if vlm.backend == "gemini":
+        import importlib.util
+
+        try:
+            found = importlib.util.find_spec("google.genai") is not None
+        except ModuleNotFoundError:
+            found = False
+        if not found:
+            raise ConfigError("vlm=gemini needs the google-genai package: pip install 'meshon[vlm]'")
 
 
 def check_example(spec: ExampleSpec, cfg: dict[str, Any]) -> None:

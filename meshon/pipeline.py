@@ -60,13 +60,16 @@ class Upstream(Protocol):
     @property
     def alternatives(self) -> Sequence[Pose]: ...
 
+    @property
+    def context(self) -> dict[str, Any]: ...
+
 
 def next_start(spec: StageSpec, upstream: Upstream | None) -> StageStart:
-    """The start of ``spec``: the upstream pose, and its alternatives when ``spec`` follows that stage."""
+    """The start of ``spec``: the upstream pose and context, and its alternatives when ``spec`` follows that stage."""
     if upstream is None:
         return StageStart()
     alternatives = tuple(upstream.alternatives) if spec.follows == upstream.stage else ()
-    return StageStart(upstream.pose, alternatives)
+    return StageStart(upstream.pose, alternatives, dict(upstream.context))
 
 
 def run_stage(spec: StageSpec, problem: CompositionProblem, start: StageStart, config: Any, *,
@@ -75,12 +78,14 @@ def run_stage(spec: StageSpec, problem: CompositionProblem, start: StageStart, c
     ``on_intersecting_start="skip"`` returns its start unchanged with the reason in ``skipped``."""
     solve, _ = spec.load()
     try:
-        return solve(problem, start, config, progress=progress)
+        result = solve(problem, start, config, progress=progress)
     except IntersectingStart as error:
         if on_intersecting_start == "raise":
             raise
         log.warning("%s not run: %s (on_intersecting_start=skip)", spec.name, error)
-        return StageResult(start.required_pose(spec.name), skipped=str(error))
+        result = StageResult(start.required_pose(spec.name), skipped=str(error))
+    result.context = {**start.context, **result.context}  # what upstream established travels on
+    return result
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,10 @@ class StageRun:
     @property
     def alternatives(self) -> Sequence[Pose]:
         return self.result.alternatives
+
+    @property
+    def context(self) -> dict[str, Any]:
+        return self.result.context
 
 
 def run_pipeline(problem: CompositionProblem, plan: Sequence[tuple[StageSpec, Any]], *,

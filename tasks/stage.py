@@ -13,6 +13,7 @@ import hashlib
 import json
 import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -43,8 +44,13 @@ def tasks_version() -> str:
     return digest.hexdigest()[:16]
 
 
+KeyView = Callable[[dict], dict]
+KEY_VIEWS: dict[str, KeyView] = {}  # stage name -> what of its config section decides its result (default: all)
+
+
 def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict,
               on_intersecting_start: OnIntersectingStart = "raise") -> str:
+    cfg = KEY_VIEWS[stage](cfg) if stage in KEY_VIEWS else cfg
     payload = {
         "stage": stage,
         "example": {k: v for k, v in example.items() if k != "dir"},  # file contents + region settings, not paths
@@ -70,7 +76,8 @@ def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], 
 
     example = load_example(example_dir)
     problem = build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**dict(region)),
-                            material=example.spec.material)
+                            material=example.spec.material,
+                            texts=(example.spec.accessory_text or "", example.spec.base_text or ""))
     return problem, example
 
 
@@ -128,13 +135,17 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
         vertices_file = "vertices.npy"
         atomic_write(folder / vertices_file, lambda p: np.save(p, file_vertices))
     copy_assets(accessory.path, folder)  # an OBJ's material library and textures, beside it
+    for name, content in result.files.items():  # a stage's own artifacts (the VLM transcript and its images)
+        target = folder / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(target, lambda p, data=content: p.write_bytes(data))
     write_json(folder / "history.json", result.history)
     write_json(folder / "config.json", cfg)
     record = StageRecord(
         stage=spec.name, key=key, dir=str(out), pose=result.pose, matrix=matrix.tolist(),
         vertices=str(out / vertices_file) if vertices_file else None, metrics={**metrics, **result.metrics},
         details=result.details, alternatives=tuple(result.alternatives), skipped=result.skipped, seconds=seconds,
-        computed_by=provenance(),
+        computed_by=provenance(), context=result.context,
     ).to_dict()
     write_json(folder / RECORD, record)
     log.info("%s: %.1f s, intersection-free %s, region gap median %.4g", spec.name, record["seconds"],
@@ -142,8 +153,14 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
     return record
 
 
-def stage_task(spec: StageSpec) -> Task:
-    """The cached Prefect task of a stage (named after it, so its records and artifacts are keyed by it)."""
+def stage_task(spec: StageSpec, key_view: KeyView | None = None) -> Task:
+    """The cached Prefect task of a stage (named after it, so its records and artifacts are keyed by it).
+
+    ``key_view`` picks what of the config section enters the cache key (e.g. the VLM settings only
+    when the VLM is used, and never a setting that cannot change the answer, such as a timeout).
+    """
+    if key_view is not None:
+        KEY_VIEWS[spec.name] = key_view
 
     @task(name=spec.name, cache_key_fn=cache_key_fn, persist_result=True, result_serializer="json")
     def run(example: dict, upstream: dict | None, cfg: dict, store: str,

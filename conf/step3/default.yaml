@@ -25,6 +25,8 @@ max_stiffness: 1.0e+6        # cap of kappa
 min_separation: 1.0e-4       # accepted steps keep the accessory this far from the base (along the step with ccd), region units
 ccd: true                    # continuous collision check of every step (ipctk); false = the end pose's crossings only (an ablation)
 ccd_tolerance: 1.0e-6        # Tight-Inclusion's time tolerance (ipctk's default; bounds stay conservative)
+ipc_threads: 1               # ipctk threads: 1 = the same inputs give the same bits (its parallel sums vary in the
+                             # last digits run to run; on 2 cores 1 thread is no slower here); 0 = all cores
 max_backtracks: 8            # step halvings before a step is skipped
 max_points: null             # vertices per side in L_p; null = all
 alternative_starts: 2        # Step 2's free poses towards Step 1's other minima that Step 3 also runs from; the tightest end wins; 0 = the paper

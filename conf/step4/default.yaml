@@ -24,6 +24,7 @@ ipc_margin: ${mul:1.5,${.barrier_h}}   # 1.5 h: base faces this close to the acc
 min_separation: 1.0e-5       # accepted steps keep the accessory this far from the base, region units
 ccd: true                    # continuous collision checks of every step; false = the end shape's crossing test only (an ablation)
 ccd_tolerance: 1.0e-3        # Tight-Inclusion's time tolerance: the bound is conservative, at most 0.1% of the step short
+ipc_threads: 1               # ipctk threads: 1 = bit-for-bit reproducible (its parallel sums vary run to run); 0 = all cores
                              # (ipctk's 1e-6 takes seconds when faces approach parallel, as a fitting shell's do)
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
 max_backtracks: 8            # halvings of a step whose end fails the exact intersection test or the line search

@@ -10,6 +10,7 @@ Only the faces of either mesh within ``margin`` of the other enter the collision
 than margin - h since, so no pair closer than h is ever missed.
 """
 
+import os
 from typing import Any
 
 import ipctk
@@ -19,6 +20,11 @@ import torch
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import AccessorySurface
 from meshon.geometry.collision_mesh import LocalCollisionMesh
+
+
+def set_ipc_threads(threads: int) -> None:
+    """ipctk's thread count for what follows (0: every core); 1 makes its sums, and so the stages, reproducible."""
+    ipctk.set_num_threads(threads if threads > 0 else (os.cpu_count() or 1))
 
 
 class IPCBarrier:

@@ -13,3 +13,7 @@ def require(condition: bool, message: str) -> None:
     """Raise :class:`ConfigError` with ``message`` unless ``condition`` holds."""
     if not condition:
         raise ConfigError(message)
+
+
+class ServiceError(RuntimeError):
+    """A remote service (a VLM server) gave no usable answer; the message names the agent, the server and the reason."""

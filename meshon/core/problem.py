@@ -83,6 +83,8 @@ class CompositionProblem:
     accessory_edges: np.ndarray = field(repr=False)  # (Ea, 2)
     accessory_components: np.ndarray = field(repr=False)  # (Va,) component label per vertex
     accessory_material: Any = None  # the example's material: text, {E: .., nu: ..} or None (read by Step 4)
+    accessory_text: str = ""  # example.yaml's accessory.text (the VLM agents' TARGET label)
+    base_text: str = ""  # example.yaml's base.text (their BASE label)
     accessory_rest: np.ndarray | None = None  # (Va, 3) the input accessory when accessory_vertices is a deformed copy
 
     @property

@@ -32,6 +32,7 @@ class StageStart:
 
     pose: Pose | None = None
     alternatives: tuple[Pose, ...] = ()
+    context: dict[str, Any] = field(default_factory=dict)  # facts established upstream (the VLM's "material")
 
     def required_pose(self, stage: str) -> Pose:
         if self.pose is None:
@@ -55,6 +56,8 @@ class StageResult:
     alternatives: list[Pose] = field(default_factory=list)
     skipped: str | None = None  # why the stage returned its start unchanged
     vertices: np.ndarray | None = None
+    context: dict[str, Any] = field(default_factory=dict)  # facts for later stages, passed down the chain
+    files: dict[str, bytes] = field(default_factory=dict)  # extra artifacts (relative path -> content)
 
 
 class Stage(Protocol[ConfigT]):
@@ -80,13 +83,14 @@ class StageRecord:
     skipped: str | None
     seconds: float
     computed_by: dict[str, Any] = field(default_factory=dict)  # host, pid and time of the run that computed it
+    context: dict[str, Any] = field(default_factory=dict)  # facts for later stages (upstream's, plus this stage's)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "stage": self.stage, "key": self.key, "dir": self.dir, "pose": self.pose.to_dict(),
             "matrix": self.matrix, "vertices": self.vertices, "metrics": self.metrics, "details": self.details,
             "alternatives": [p.to_dict() for p in self.alternatives], "skipped": self.skipped,
-            "seconds": self.seconds, "computed_by": self.computed_by,
+            "seconds": self.seconds, "computed_by": self.computed_by, "context": self.context,
         }
 
     @staticmethod
@@ -95,5 +99,5 @@ class StageRecord:
             stage=data["stage"], key=data["key"], dir=data["dir"], pose=Pose.from_dict(data["pose"]),
             matrix=data["matrix"], vertices=data["vertices"], metrics=data["metrics"], details=data["details"],
             alternatives=tuple(Pose.from_dict(p) for p in data["alternatives"]), skipped=data["skipped"],
-            seconds=float(data["seconds"]), computed_by=data.get("computed_by", {}),
+            seconds=float(data["seconds"]), computed_by=data.get("computed_by", {}), context=data.get("context", {}),
         )

@@ -41,7 +41,7 @@ import torch
 from tqdm import tqdm
 
 from meshon.contact.ccd import BaseContactPath, ContinuousCollision
-from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.contact.ipc_barrier import IPCBarrier, set_ipc_threads
 from meshon.contact.safe_step import PathCheck, safe_step
 from meshon.contact.self_contact import SelfContact
 from meshon.core.certificate import OWN_CROSSING_RINGS
@@ -305,7 +305,11 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
     if cfg.sds_weight > 0 and guidance is None:
         raise ValueError("step4.sds_weight > 0 needs an SDS guidance model, and none is configured")
     pose = start.required_pose("step4")
-    material = resolve_material(problem.accessory_material, cfg.materials, cfg.default_material, cfg.min_young,
+    set_ipc_threads(cfg.ipc_threads)
+    given = problem.accessory_material
+    if given is None and "material" in start.context:  # the VLM Material Verifier's, when example.yaml has none
+        given = start.context["material"]
+    material = resolve_material(given, cfg.materials, cfg.default_material, cfg.min_young,
                                 cfg.unknown_material)
     rest = pose.apply(problem.accessory_vertices)  # (Va, 3) base frame: the rest shape
     if IntersectionTest(deformed_problem(problem, rest)).intersects(Pose.identity()):

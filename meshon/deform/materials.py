@@ -44,7 +44,7 @@ def resolve_material(material: str | dict | None, table: dict[str, dict], defaul
         if missing:
             raise ValueError(f"material needs both E and nu, missing {sorted(missing)}")
         young, poisson = check_material(material["E"], material["nu"], "material")
-        source = "given numbers"
+        source = str(material.get("source", "given numbers"))
     else:
         text = material or ""
         name = match_material(text, table) if text else None

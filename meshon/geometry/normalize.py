@@ -63,11 +63,12 @@ def region_point_count(n_region: int, n_accessory: int, per_accessory_vertex: fl
 
 def build_problem(
     base: TriangleMesh, accessory: TriangleMesh, region_faces: np.ndarray, cfg: RegionConfig, *,
-    material: Any = None, threads: int = 0,
+    material: Any = None, texts: tuple[str, str] = ("", ""), threads: int = 0,
 ) -> CompositionProblem:
     """Normalize base, accessory and region (face indices (R,) into ``base.faces``) and build their BVHs.
 
-    ``material`` is the example's accessory material (text, numbers or None), kept for Step 4.
+    ``material`` is the example's accessory material (text, numbers or None), kept for Step 4;
+    ``texts`` = (accessory text, base text), the labels the VLM agents get.
     ``threads``: BVH query threads (0: all cores).
     """
     region_faces = np.asarray(region_faces, dtype=np.int64)
@@ -108,6 +109,8 @@ def build_problem(
         accessory_edges=unique_edges(accessory.faces),
         accessory_components=vertex_components(len(acc_vertices), accessory.faces),
         accessory_material=material,
+        accessory_text=texts[0],
+        base_text=texts[1],
     )
 
 

@@ -39,15 +39,20 @@ def camera_eyes(center: np.ndarray, radius: float, cfg: RenderConfig) -> np.ndar
     return center + distance * directions
 
 
-def _bounding_sphere(meshes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, float]:
+def bounding_sphere(meshes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, float]:
     points = np.concatenate([v for v, _ in meshes])  # (V, 3)
     lo, hi = points.min(axis=0), points.max(axis=0)
     center = (lo + hi) / 2
     return center, float(np.linalg.norm(points - center, axis=1).max())
 
 
-def render_views(meshes: list[tuple[np.ndarray, np.ndarray]], cfg: RenderConfig) -> list[np.ndarray]:
-    """Grey renders (H, W, 3) uint8 of the meshes [(vertices (V, 3), faces (F, 3)), ...], one per view."""
+def render_views(meshes: list[tuple[np.ndarray, np.ndarray]], cfg: RenderConfig,
+                 frame: tuple[np.ndarray, float] | None = None) -> list[np.ndarray]:
+    """Grey renders (H, W, 3) uint8 of the meshes [(vertices (V, 3), faces (F, 3)), ...], one per view.
+
+    ``frame`` = (center (3,), radius): the sphere the cameras frame (default: the meshes' bounding
+    sphere), e.g. an accessory and its region inside a whole base.
+    """
     if not meshes or any(len(f) == 0 for _, f in meshes):
         raise ValueError("render_views needs at least one mesh, each with faces")
     scene: Any = o3d.t.geometry.RaycastingScene(nthreads=cfg.threads)
@@ -55,7 +60,8 @@ def render_views(meshes: list[tuple[np.ndarray, np.ndarray]], cfg: RenderConfig)
         scene.add_triangles(_o3c.Tensor(np.ascontiguousarray(vertices, np.float32)),
                             _o3c.Tensor(np.ascontiguousarray(faces, np.uint32)))
     albedo = np.array([cfg.albedo[min(i, len(cfg.albedo) - 1)] for i in range(len(meshes))] + [cfg.background])
-    center, radius = _bounding_sphere(meshes)
+    center, radius = frame if frame is not None else bounding_sphere(meshes)
+    center = np.asarray(center, float)
     # Open3D's fov_deg is the horizontal field of view; the config's is vertical
     horizontal_fov = float(np.degrees(2 * np.arctan(np.tan(np.radians(cfg.fov) / 2) * cfg.width / cfg.height)))
     images = []

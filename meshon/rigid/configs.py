@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from meshon.core.errors import require
+from meshon.vlm.config import SemanticConfig, VLMConfig
 
 
 def _positive(section: str, **values: float | None) -> None:
@@ -25,7 +26,7 @@ def _non_negative(section: str, **values: float) -> None:
 class InitConfig:
     scale_factor: float  # f in s* = f * diag(region) / diag(accessory); paper: 2.0
     translation_jitter: float  # std of the Gaussian jitter eta, region units (paper: optional)
-    orientation: Literal["input", "search"]  # keep the file's orientation | geometric search
+    orientation: Literal["input", "search", "vlm"]  # the file's orientation | geometric search | the VLM agents
     random_candidates: int  # random rotations tried besides the 24 axis-aligned ones
     include_input_placement: bool  # also try the pose the accessory has in its file, when near the region
     search_iterations: int  # Step-1 iterations per candidate
@@ -36,8 +37,14 @@ class InitConfig:
     proximity_threshold: float  # l of the search fits and of the tightness score, region units
     keep_input_margin: float  # relative score improvement needed to leave the preferred candidates
     seed: int
+    semantic: SemanticConfig  # the VLM orientation search (orientation=vlm)
+    vlm: VLMConfig  # which VLM answers it (the top-level `vlm` group)
 
     def __post_init__(self) -> None:
+        if isinstance(self.semantic, dict):
+            object.__setattr__(self, "semantic", SemanticConfig(**self.semantic))
+        if isinstance(self.vlm, dict):
+            object.__setattr__(self, "vlm", VLMConfig(**self.vlm))
         _positive("init", scale_factor=self.scale_factor, search_points=self.search_points,
                   proximity_threshold=self.proximity_threshold)
         _non_negative("init", translation_jitter=self.translation_jitter, random_candidates=self.random_candidates,
@@ -127,6 +134,7 @@ class Step3Config:
     min_separation: float  # smallest accepted accessory-base distance along and at the end of a step, region units
     ccd: bool  # continuous collision check of every step (straight-line vertex motion); false: the end pose's crossings only
     ccd_tolerance: float  # time tolerance of Tight-Inclusion CCD: step bounds stay conservative, at most this short
+    ipc_threads: int  # ipctk's threads (1: bit-for-bit reproducible; its parallel sums vary in the last bits; 0: all cores)
     max_backtracks: int
     max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
     alternative_starts: int  # how many of Step 2's other free poses Step 3 also runs from (0: the paper)

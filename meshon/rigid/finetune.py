@@ -28,7 +28,7 @@ import torch
 from tqdm import tqdm
 
 from meshon.contact.ccd import BaseContactPath, ContinuousCollision
-from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.contact.ipc_barrier import IPCBarrier, set_ipc_threads
 from meshon.contact.potential import ContactPotential
 from meshon.contact.safe_step import safe_step
 from meshon.contact.vertex_barrier import VertexFaceBarrier, edge_samples
@@ -236,6 +236,7 @@ def rigid_finetune(problem: CompositionProblem, start: StageStart, cfg: Step3Con
                    progress: bool = False) -> StageResult:
     """Run Step 3 from the start pose and from up to ``cfg.alternative_starts`` intersection-free
     ``start.alternatives``; returns the run that ends tightest (lowest L_p)."""
+    set_ipc_threads(cfg.ipc_threads)
     result = finetune_one(problem, start.required_pose("step3"), cfg, progress)
     candidates = start.alternatives[: cfg.alternative_starts]
     if not candidates:

@@ -1,15 +1,21 @@
 """Initialization (paper Sec. 3.5 and supplementary): the similarity transform R0.
 
 Scale s* = f * diag(region bbox) / diag(accessory bbox) (f = 2 in the paper) and translation =
-region centroid + optional Gaussian jitter, exactly as the paper. The orientation comes from an
-offline geometric search until the VLM agents land: each candidate rotation gets a short Step-1
-fit on a vertex subsample and is scored by tightness (mean clamped squared distance, both
-sides). The accessory's input orientation, and its input placement when it already sits near
-the region, are *preferred*: another candidate wins only when its score is lower by more than
-``keep_input_margin`` (relative), since assets usually arrive upright in their file.
+region centroid + optional Gaussian jitter, exactly as the paper. The orientation R*:
+
+* ``orientation: vlm`` -- the paper's multi-agent VLM loop (:mod:`meshon.vlm.orientation`); its
+  transcript and images are the stage's artifacts, and the Material Verifier's E, nu travel to
+  Step 4 in the stage context.
+* ``orientation: search`` (default, offline) -- each candidate rotation gets a short Step-1 fit
+  on a vertex subsample and is scored by tightness (mean clamped squared distance, both sides).
+  The accessory's input orientation, and its input placement when it already sits near the
+  region, are *preferred*: another candidate wins only when its score is lower by more than
+  ``keep_input_margin`` (relative), since assets usually arrive upright in their file.
+* ``orientation: input`` -- the file's orientation.
 """
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -42,9 +48,45 @@ def _input_placement(problem: CompositionProblem) -> Pose | None:
     return pose if overlaps else None
 
 
+def vlm_initialize(problem: CompositionProblem, cfg: InitConfig, rng: np.random.Generator,
+                   progress: bool = False) -> StageResult:
+    """R0 with R* from the VLM agents; the transcript (every request and answer) and images as artifacts."""
+    import json
+
+    from meshon.vlm.backends import make_backend
+    from meshon.vlm.client import AgentSession
+    from meshon.vlm.orientation import semantic_orientation
+    from meshon.vlm.views import composition_views, contact_sheet, png
+
+    session = AgentSession(make_backend(cfg.vlm), cfg.vlm)
+    texts = (problem.accessory_text or "an accessory", problem.base_text or "a base object")
+    semantic = cfg.semantic
+    choice = semantic_orientation(problem, texts, semantic, semantic.render, session, semantic.material_anchors,
+                                  semantic.min_young, progress)
+    pose = heuristic_pose(choice.rotation, cfg, rng)
+    files = {"transcript.json": json.dumps(session.transcript(), indent=1).encode()}
+    files.update({f"vlm_images/{h}.png": data for h, data in session.images.items()})
+    if semantic.composition_views > 0:
+        render = replace(semantic.render, width=semantic.composition_views, height=semantic.composition_views)
+        base = (problem.base_vertices, problem.base_faces)
+        region = problem.base_vertices[problem.region_vertex_ids]
+        rows = [composition_views(base, (Pose(r, pose.translation, pose.scale).apply(problem.accessory_vertices),
+                                         problem.accessory_faces), region, render)
+                for r in choice.candidate_rotations]
+        files["candidates.png"] = png(contact_sheet(rows))
+    replayed = getattr(session.backend, "unmatched", None)
+    metrics = {**choice.metrics, **session.usage.as_metrics(), "chosen": f"VLM candidate #{choice.metrics['vlm_candidate']}"}
+    if replayed is not None:
+        metrics["vlm_replay_unmatched"] = replayed
+    context = {"material": choice.material} if choice.material else {}
+    return StageResult(pose, metrics=metrics, details={"vlm": choice.details}, context=context, files=files)
+
+
 def initialize(problem: CompositionProblem, start: StageStart, cfg: InitConfig, *, progress: bool = False) -> StageResult:
     """Choose R0 = (s*, R*, t*) for Step 1 (the first stage: ``start`` is empty)."""
     rng = np.random.default_rng(cfg.seed)
+    if cfg.orientation == "vlm":
+        return vlm_initialize(problem, cfg, rng, progress)
     candidates: list[tuple[str, Pose, bool]] = []  # (name, pose, preferred)
     placed = _input_placement(problem) if cfg.include_input_placement else None
     if placed is not None:
@@ -58,7 +100,7 @@ def initialize(problem: CompositionProblem, start: StageStart, cfg: InitConfig, 
             rot = Rotation.random(random_state=rng).as_matrix()
             candidates.append((f"random #{k}", heuristic_pose(rot, cfg, rng), False))
     elif cfg.orientation != "input":
-        raise ValueError(f"init.orientation must be 'input' or 'search', got {cfg.orientation!r}")
+        raise ValueError(f"init.orientation must be 'input', 'search' or 'vlm', got {cfg.orientation!r}")
 
     if len(candidates) == 1:
         return StageResult(candidates[0][1], metrics={"chosen": candidates[0][0]}, details={"candidates": []})

@@ -75,3 +75,17 @@ def test_the_command_reports_a_mistake_in_one_line_and_exits_2(tmp_path):
     assert errors == [f"error: {folder / 'example.yaml'}: unknown key 'materail'; valid keys: "
                       "['accessory', 'base', 'region']"]
     assert "Traceback" not in done.stderr and not (tmp_path / "store" / "stages").exists()  # no stage ran
+
+
+def test_the_vlm_is_checked_before_any_stage(tmp_path, monkeypatch):
+    folder = _copy(tmp_path)
+    monkeypatch.delenv("GEMINI_API_KEY", raising=False)
+    with pytest.raises(ConfigError, match=r"vlm=gemini .*needs an API key in \$GEMINI_API_KEY"):
+        _validate(folder, tmp_path, "init.orientation=vlm", "vlm=gemini")
+    _validate(folder, tmp_path, "vlm=gemini")  # the offline search needs no key
+    _validate(folder, tmp_path, "init.orientation=vlm", "vlm=openai", "vlm.base_url=http://127.0.0.1:9/v1")
+    with pytest.raises(ConfigError, match=r"needs an API key in \$OPENAI_API_KEY"):
+        monkeypatch.delenv("OPENAI_API_KEY", raising=False)
+        _validate(folder, tmp_path, "init.orientation=vlm", "vlm=openai", "vlm.base_url=https://api.openai.com/v1")
+    with pytest.raises(InputError, match=r"nothing.json: not a readable VLM transcript"):
+        _validate(folder, tmp_path, "init.orientation=vlm", "vlm=replay", f"vlm.transcript={tmp_path / 'nothing.json'}")
