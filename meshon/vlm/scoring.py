@@ -100,10 +100,14 @@ def base_consistency(labels: Sequence[ViewLabel], cameras: Cameras, weights: Sco
 
 
 def hypothesis_score(target: Sequence[ViewLabel], base: Sequence[ViewLabel], hypothesis: Hypothesis,
-                     cameras: Cameras, weights: ScoreWeights) -> float:
-    """A candidate's score under one hypothesis: matches with the base's labels minus the sequence penalty."""
+                     cameras: Cameras, weights: ScoreWeights,
+                     rigid: Sequence[Sequence[ViewLabel]] | None = None) -> float:
+    """A candidate's score under one hypothesis: matches with the base's labels minus the sequence penalty.
+
+    ``rigid``: :func:`rigid_sequences` of the cameras, when the caller has them already.
+    """
     moved = apply_hypothesis(list(target), hypothesis)
-    penalty = weights.sequence_penalty * sequence_violation(target, rigid_sequences(cameras))
+    penalty = weights.sequence_penalty * sequence_violation(target, rigid or rigid_sequences(cameras))
     return match_score(moved, base, weights) - penalty
 
 
@@ -124,7 +128,8 @@ def choose_orientation(target_labels: Sequence[Sequence[ViewLabel]], target_rota
                        weights: ScoreWeights) -> Choice:
     """The best candidate and hypothesis (ties: the earlier candidate; candidate 0 may be the file's orientation)."""
     hyps = hypotheses(cameras.views)
-    scores = np.array([[hypothesis_score(labels, base_labels, h, cameras, weights) for h in hyps]
+    rigid = rigid_sequences(cameras)
+    scores = np.array([[hypothesis_score(labels, base_labels, h, cameras, weights, rigid) for h in hyps]
                        for labels in target_labels])  # (N, H)
     per_candidate = scores.max(axis=1)
     best_h = scores.argmax(axis=1)
