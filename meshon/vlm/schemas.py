@@ -28,9 +28,10 @@ class CanonicalFrame(Answer):
     plus_x_right: str = Field(description="where the object's own right side (+X) is")
     plus_y_up: str = Field(description="where the object's up (+Y) points")
     plus_z_front: str = Field(description="where the object's front (+Z, outward-facing) is")
-    left_right_cues: list[str] = Field(min_length=3, description="at least three cues telling left from right")
-    front_back_cues: list[str] = Field(min_length=3, description="at least three cues telling front from back")
-    top_bottom_cues: list[str] = Field(min_length=2, description="at least two cues telling top from bottom")
+    # the prompt asks for at least 3, 3 and 2 cues; fewer are accepted (they guide the Scorer, they are not scored)
+    left_right_cues: list[str] = Field(description="at least three cues telling left from right")
+    front_back_cues: list[str] = Field(description="at least three cues telling front from back")
+    top_bottom_cues: list[str] = Field(description="at least two cues telling top from bottom")
 
 
 class CanonicalReference(Answer):
@@ -61,22 +62,34 @@ class ViewAnalysis(Answer):
     view_pair: int = Field(description="index of the image, 0 for the first")
     visible_face: Face
     projected_up: Up
-    face_confidence: float = Field(ge=0.0, le=1.0)
-    up_confidence: float = Field(ge=0.0, le=1.0)
+    face_confidence: float
+    up_confidence: float
     reason: str
+
+    @field_validator("face_confidence", "up_confidence")
+    @classmethod
+    def _clip(cls, value: float) -> float:
+        """A confidence outside [0, 1] is clipped (its meaning is clear); NaN is rejected."""
+        if value != value:
+            raise ValueError("must be a number in [0, 1]")
+        return min(1.0, max(0.0, value))
 
 
 class ScorerAnswer(Answer):
     view_analysis: list[ViewAnalysis]
 
     def for_views(self, views: int) -> list[ViewAnalysis]:
-        """The entries in image order; raises ValueError unless there is exactly one per image (0- or 1-based)."""
+        """The entries in image order: by view_pair when it numbers the images (0- or 1-based), else as listed.
+
+        Raises ValueError unless there is exactly one entry per image.
+        """
+        if len(self.view_analysis) != views:
+            raise ValueError(f"view_analysis must have exactly one entry per image ({views}), "
+                             f"got {len(self.view_analysis)}")
         indices = sorted(v.view_pair for v in self.view_analysis)
-        first = 1 if indices == list(range(1, views + 1)) else 0
-        if indices != list(range(first, first + views)):
-            raise ValueError(f"view_analysis must have exactly one entry per image, view_pair 0..{views - 1}; "
-                             f"got view_pair {indices}")
-        return sorted(self.view_analysis, key=lambda v: v.view_pair)
+        if indices in (list(range(views)), list(range(1, views + 1))):
+            return sorted(self.view_analysis, key=lambda v: v.view_pair)
+        return list(self.view_analysis)
 
 
 class MaterialAnswer(Answer):
