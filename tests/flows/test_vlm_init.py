@@ -1,6 +1,6 @@
 """The VLM initialization end to end: an OpenAI-compatible server on 127.0.0.1 that is not ours, then a replay.
 
-The server answers like a VLM that reads every view correctly (:mod:`tests.meshon.vlm.oracle`),
+The server answers like a VLM that reads every view correctly (:mod:`benchmarks.vlm_oracle`),
 after a rate limit and a malformed answer. The glasses arrive turned by a random rotation and
 far from the head; the composition must end intersection-free with the glasses facing forward
 and upright, leave no trace of the key, send nothing on a second run, and replay bit for bit.
@@ -19,7 +19,7 @@ from meshon.rigid.configs import InitConfig
 from meshon.vlm.orientation import base_azimuths, candidate_rotations
 from meshon.vlm.views import cameras_of
 from tests.conftest import EXAMPLES, FAST, compose_config
-from tests.meshon.vlm.oracle import Oracle
+from benchmarks.vlm_oracle import Oracle
 from tests.meshon.vlm.server import ScriptedVLM
 
 pytestmark = [pytest.mark.usefixtures("prefect_server"), pytest.mark.slow]

@@ -11,7 +11,7 @@ from meshon.vlm.backends import GeminiBackend, OpenAIBackend, ReplayBackend, api
 from meshon.vlm.client import AgentSession
 from meshon.vlm.config import VLMConfig
 from meshon.vlm.schemas import MaterialAnswer, ScorerAnswer
-from tests.meshon.vlm.oracle import scorer_answer
+from benchmarks.vlm_oracle import scorer_answer
 from tests.meshon.vlm.server import ScriptedVLM
 
 KEY = "sk-test-4f9c2a7be1"  # must never show up anywhere but the Authorization / x-goog-api-key header

@@ -4,7 +4,7 @@ import pytest
 from pydantic import ValidationError
 
 from meshon.vlm.schemas import DescriberAnswer, MaterialAnswer, ScorerAnswer, wire_schema
-from tests.meshon.vlm.oracle import describer_answer
+from benchmarks.vlm_oracle import describer_answer
 
 
 def entry(pair, face="front", up="up", confidence=0.8):

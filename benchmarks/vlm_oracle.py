@@ -1,4 +1,5 @@
-"""A scripted stand-in for a VLM, for tests: it answers from known canonical frames, never from the images.
+"""A scripted stand-in for a VLM (tests and benchmarks/vlm_init.py): it answers from known canonical frames, never
+from the images.
 
 The test tells it each mesh's true canonical frame (front and up axes in the mesh's file
 coordinates) and the rotations the initialization will try (the same seeded functions); it then
@@ -64,3 +65,21 @@ class Oracle:
         if "elastic parameters" in system:
             return "material_verifier"
         return "scorer_base" if "OBJECT ROLE: BASE" in text else "scorer_target"
+
+
+class OracleBackend:
+    """The oracle as an in-process backend (no HTTP), counting what each request carries."""
+
+    name = "scripted reader"
+    sends_requests = True
+
+    def __init__(self, oracle: Oracle):
+        self.oracle = oracle
+        self.sizes: list[tuple[int, int, int]] = []  # (text characters, PNG bytes, images) per request
+
+    def send(self, request):
+        from meshon.vlm.client import Reply
+
+        self.sizes.append((len(request.system) + len(request.text), sum(len(i) for i in request.images),
+                           len(request.images)))
+        return Reply(self.oracle.answer(self.oracle.agent_of(request.system, request.text), request.text))
