@@ -14,12 +14,12 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from benchmarks.vlm_oracle import Oracle
 from flows.compose import run_compose
 from meshon.rigid.configs import InitConfig
 from meshon.vlm.orientation import base_azimuths, candidate_rotations
 from meshon.vlm.views import cameras_of
 from tests.conftest import EXAMPLES, FAST, compose_config
-from benchmarks.vlm_oracle import Oracle
 from tests.meshon.vlm.server import ScriptedVLM
 
 pytestmark = [pytest.mark.usefixtures("prefect_server"), pytest.mark.slow]

@@ -6,12 +6,12 @@ import time
 
 import pytest
 
+from benchmarks.vlm_oracle import scorer_answer
 from meshon.core.errors import ConfigError, ServiceError
 from meshon.vlm.backends import GeminiBackend, OpenAIBackend, ReplayBackend, api_key
 from meshon.vlm.client import AgentSession
 from meshon.vlm.config import VLMConfig
 from meshon.vlm.schemas import MaterialAnswer, ScorerAnswer
-from benchmarks.vlm_oracle import scorer_answer
 from tests.meshon.vlm.server import ScriptedVLM
 
 KEY = "sk-test-4f9c2a7be1"  # must never show up anywhere but the Authorization / x-goog-api-key header

@@ -3,8 +3,8 @@
 import pytest
 from pydantic import ValidationError
 
-from meshon.vlm.schemas import DescriberAnswer, MaterialAnswer, ScorerAnswer, wire_schema
 from benchmarks.vlm_oracle import describer_answer
+from meshon.vlm.schemas import DescriberAnswer, MaterialAnswer, ScorerAnswer, wire_schema
 
 
 def entry(pair, face="front", up="up", confidence=0.8):
