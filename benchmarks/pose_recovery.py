@@ -82,7 +82,8 @@ def recover(case_dir: Path, moved: np.ndarray, cfg: dict) -> dict:
         folder = Path(tmp)
         spec = yaml.safe_load((case_dir / "example.yaml").read_text())
         shutil.copyfile(original.spec.base_mesh, folder / original.spec.base_mesh.name)
-        shutil.copyfile(original.spec.region, folder / "region.txt")
+        assert original.spec.region.path is not None, "pose recovery copies face-index regions"
+        shutil.copyfile(original.spec.region.path, folder / "region.txt")
         acc_name = f"accessory{acc.path.suffix}"
         write_fitted_accessory(acc, moved, folder / acc_name)
         spec["base"]["mesh"] = original.spec.base_mesh.name

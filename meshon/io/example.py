@@ -4,7 +4,8 @@
 
     base:      {mesh: base.obj, text: "a bust of a man"}                        # text optional
     accessory: {mesh: hat.obj, text: "a fedora hat", material: "stiff felt"}  # text, material optional
-    region: region.txt   # face indices of the base mesh, whitespace separated
+    region: region.txt   # face indices of the base mesh, whitespace separated -- or painted vertex colors,
+                         # an OBJ group or material, a sphere (meshon/io/region.py)
 
 Every key is checked: an unknown one is an error that names the closest valid key.
 """
@@ -24,6 +25,7 @@ from meshon.core.mesh import TriangleMesh
 from meshon.deform.config import check_material
 from meshon.io.assets import external_assets
 from meshon.io.mesh import load_mesh
+from meshon.io.region import RegionSpec, parse_region, select_region
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +51,7 @@ class ExampleSpec:
     root: Path
     base_mesh: Path
     accessory_mesh: Path
-    region: Path
+    region: RegionSpec
     base_text: str | None
     accessory_text: str | None
     material: str | dict[str, float] | None
@@ -57,7 +59,8 @@ class ExampleSpec:
     def files(self) -> list[Path]:
         """Every input file: example.yaml, both meshes, the region, and the files the meshes refer to."""
         assets = [a.path for mesh in (self.base_mesh, self.accessory_mesh) for a in external_assets(mesh)]
-        return [self.root / EXAMPLE_FILE, self.base_mesh, self.accessory_mesh, self.region, *assets]
+        region = [self.region.path] if self.region.path is not None else []  # other kinds live in example.yaml
+        return [self.root / EXAMPLE_FILE, self.base_mesh, self.accessory_mesh, *region, *assets]
 
     def fingerprint(self) -> str:
         """Content hash of every input file (not of their paths): moving the folder keeps the cache.
@@ -127,9 +130,9 @@ def read_example_spec(root: str | Path) -> ExampleSpec:
     base = _mesh_entry(data, "base", yaml_path)
     accessory = _mesh_entry(data, "accessory", yaml_path)
     if "region" not in data:
-        raise InputError(f"{yaml_path}: missing 'region' (a file of base face indices)")
+        raise InputError(f"{yaml_path}: missing 'region' (a file of base face indices, or vertex_color, group, "
+                         f"material, sphere)")
     paths = {"base mesh": root / str(base["mesh"]), "accessory mesh": root / str(accessory["mesh"])}
-    paths["region"] = root / str(data["region"])
     for what, path in paths.items():
         if not path.is_file():
             raise InputError(f"{yaml_path}: {what} file {path} not found")
@@ -138,38 +141,11 @@ def read_example_spec(root: str | Path) -> ExampleSpec:
         root=root,
         base_mesh=paths["base mesh"],
         accessory_mesh=paths["accessory mesh"],
-        region=paths["region"],
+        region=parse_region(data["region"], root, str(yaml_path)),
         base_text=base.get("text"),
         accessory_text=accessory.get("text"),
         material=material,
     )
-
-
-def read_region(path: Path, n_faces: int) -> np.ndarray:
-    """Whitespace-separated face indices (``#`` starts a comment); sorted and deduplicated."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: region is not UTF-8 text ({exc})") from None
-    tokens = []
-    for line in text.splitlines():
-        tokens.extend(line.split("#", 1)[0].split())
-    try:
-        ids = np.array([int(t) for t in tokens], dtype=np.int64)
-    except ValueError as exc:
-        raise InputError(f"{path}: region must contain integer face indices ({exc})") from exc
-    except OverflowError:
-        big = next(t for t in tokens if abs(int(t)) >= 2**63)
-        raise InputError(f"{path}: region index {big} is out of range (the base has {n_faces} faces)") from None
-    if ids.size == 0:
-        raise InputError(f"{path}: region is empty; highlight at least one face of the base mesh")
-    bad = ids[(ids < 0) | (ids >= n_faces)]
-    if bad.size:
-        raise InputError(f"{path}: {bad.size} region indices out of range [0, {n_faces}) (e.g. {bad[0]})")
-    unique = np.unique(ids)
-    if unique.size != ids.size:
-        log.warning("%s: %d duplicate region indices ignored", path, ids.size - unique.size)
-    return unique
 
 
 def load_example(root: str | Path) -> Example:
@@ -177,7 +153,7 @@ def load_example(root: str | Path) -> Example:
     spec = read_example_spec(root)
     base = load_mesh(spec.base_mesh)
     accessory = load_mesh(spec.accessory_mesh)
-    region = read_region(spec.region, len(base.faces))
+    region = select_region(spec.region, base, str(spec.root / EXAMPLE_FILE))
     ratio = accessory.bbox_diagonal / base.bbox_diagonal
     if not 1e-2 < ratio < 1e2:
         log.info(
