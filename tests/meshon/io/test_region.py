@@ -71,12 +71,13 @@ def test_sphere_selects_face_centroids_inside(tmp_path, head):
     assert list(ids) == expected and len(ids) > 0
 
 
-def test_vertex_colors_of_other_formats(tmp_path, head):
+@pytest.mark.parametrize("suffix", [".ply", ".glb"])
+def test_vertex_colors_of_other_formats(tmp_path, head, suffix):
     base, region = head
     colors = np.tile([200, 180, 160, 255], (len(base.vertices), 1)).astype(np.uint8)
     colors[np.unique(base.faces[region])] = [255, 0, 0, 255]
-    trimesh.Trimesh(base.vertices, base.faces, vertex_colors=colors, process=False).export(tmp_path / "head.ply")
-    mesh = load_mesh(tmp_path / "head.ply")
+    trimesh.Trimesh(base.vertices, base.faces, vertex_colors=colors, process=False).export(tmp_path / f"head{suffix}")
+    mesh = load_mesh(tmp_path / f"head{suffix}")
     ids = select_region(spec({"vertex_color": [1, 0, 0]}, tmp_path), mesh, "e")
     assert set(region) <= set(ids) and len(ids) < len(base.faces) / 2
 
