@@ -7,8 +7,8 @@ material, or a sphere.
     region: {faces: region.txt}                          # the same
     region: {vertex_color: [1.0, 0.0, 0.0]}              # faces whose three vertices are painted this color
     region: {vertex_color: [255, 0, 0], tolerance: 0.1}  # 0..255 works too; tolerance per channel, 0..1 units
-    region: {group: face}                                # an OBJ group (g) or object (o) name
-    region: {material: skin_face}                        # an OBJ material (usemtl) name
+    region: {group: face}                                # an OBJ group (g) or object (o) name, a glTF node or mesh name
+    region: {material: skin_face}                        # an OBJ material (usemtl) or glTF material name
     region: {sphere: {center: [0.0, 1.6, 0.1], radius: 0.12}}   # face centroids inside, base file units
 
 Every selection is checked at load time: an unknown group or material lists the known ones, a
@@ -152,6 +152,29 @@ def read_obj_labels(path: Path) -> FaceLabels:
     return FaceLabels(groups, materials, color_array)
 
 
+def read_gltf_labels(path: Path) -> FaceLabels:
+    """Node and mesh names ("groups") and material names of a glTF/GLB's triangles, in the loader's order.
+
+    The loader concatenates the scene's meshes node by node (trimesh's ``Scene.dump`` order); the
+    same walk labels each node's triangles with its node and mesh names and its material's name.
+    """
+    import trimesh
+
+    scene = trimesh.load(str(path), process=False)
+    if not isinstance(scene, trimesh.Scene):
+        scene = trimesh.Scene(scene)
+    groups: list[frozenset[str]] = []
+    materials: list[str | None] = []
+    for node in scene.graph.nodes_geometry:
+        _, geometry_name = scene.graph[node]
+        geometry = scene.geometry[geometry_name]
+        material = getattr(getattr(geometry, "visual", None), "material", None)
+        n = len(getattr(geometry, "faces", ()))
+        groups.extend([frozenset({str(node), str(geometry_name)})] * n)
+        materials.extend([getattr(material, "name", None)] * n)
+    return FaceLabels(groups, materials, None)
+
+
 def _trimesh_colors(path: Path, n_vertices: int) -> np.ndarray | None:
     import trimesh
 
@@ -214,13 +237,20 @@ def select_region(spec: RegionSpec, base: TriangleMesh, where: str) -> np.ndarra
             raise InputError(f"{where}: region {spec.describe()} contains no face centroid of {path} (the nearest "
                              f"is {nearest:.4g} base file units from the center)")
         return ids
-    obj = path.suffix.lower() == ".obj"
-    if spec.kind in ("group", "material") and not obj:
-        raise InputError(f"{where}: region.{spec.kind} needs an OBJ base ({path} is {path.suffix}); use "
+    suffix = path.suffix.lower()
+    named = suffix in (".obj", ".glb", ".gltf")
+    if spec.kind in ("group", "material") and not named:
+        raise InputError(f"{where}: region.{spec.kind} needs an OBJ or glTF base ({path} is {suffix}); use "
                          f"vertex_color, sphere or a face-index file")
-    labels = read_obj_labels(path) if obj else FaceLabels([], [], _trimesh_colors(path, len(base.vertices)))
-    if obj and len(labels.groups) != len(base.faces):
-        raise InputError(f"{where}: {path}: face count {len(labels.groups)} differs from the loaded {len(base.faces)}")
+    if suffix == ".obj":
+        labels = read_obj_labels(path)
+    elif spec.kind in ("group", "material"):
+        labels = read_gltf_labels(path)
+    else:
+        labels = FaceLabels([], [], _trimesh_colors(path, len(base.vertices)))
+    if spec.kind in ("group", "material") and len(labels.groups) != len(base.faces):
+        raise InputError(f"{where}: {path}: {len(labels.groups)} named triangles but {len(base.faces)} loaded; "
+                         f"use vertex_color, sphere or a face-index file")
     if spec.kind == "group":
         assert spec.name is not None
         _pick([n for g in labels.groups for n in g], spec.name, "group", path, where)

@@ -92,8 +92,8 @@ def test_mistakes_are_named(tmp_path, head):
         select_region(spec({"vertex_color": [0, 0, 1]}, tmp_path), mesh, "e")
     with pytest.raises(InputError, match=r"contains no face centroid .*\(the nearest is"):
         select_region(spec({"sphere": {"center": [100, 100, 100], "radius": 0.1}}, tmp_path), mesh, "e")
-    with pytest.raises(InputError, match=r"region.group needs an OBJ base"):
-        select_region(spec({"group": "face"}, tmp_path), TriangleMesh(mesh.vertices, mesh.faces, tmp_path / "a.glb"), "e")
+    with pytest.raises(InputError, match=r"region.group needs an OBJ or glTF base"):
+        select_region(spec({"group": "face"}, tmp_path), TriangleMesh(mesh.vertices, mesh.faces, tmp_path / "a.ply"), "e")
     with pytest.raises(InputError, match="has none"):
         select_region(spec({"vertex_color": [1, 0, 0]}, tmp_path), base, "e")
     for bad, message in [({"group": "a", "sphere": {}}, "exactly one of"), ({"tolerance": 0.1, "group": "a"}, "only with"),
@@ -117,3 +117,21 @@ def test_an_example_with_a_painted_region_loads_and_keys_on_the_selection(tmp_pa
     (tmp_path / "example.yaml").write_text(yaml.replace("{group: face}", "{material: skin_face}"))
     assert set(load_example(tmp_path).region_faces) == set(region)
     assert read_example_spec(tmp_path).fingerprint() != before  # a different selection is a different input
+
+
+def test_gltf_node_mesh_and_material_names(tmp_path):
+    scene = trimesh.Scene()
+    for node, material, mesh in (("body", "skin", trimesh.creation.box()), ("eye", "iris", trimesh.creation.icosphere())):
+        mesh.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(name=material))
+        scene.add_geometry(mesh, node_name=node, geom_name=f"{node}_mesh")
+    scene.export(tmp_path / "two.glb")
+    base = load_mesh(tmp_path / "two.glb")
+    sizes = {"body": 12, "eye": 1280}
+    for value in ({"group": "eye"}, {"group": "eye_mesh"}, {"material": "iris"}):
+        ids = select_region(spec(value, tmp_path), base, "e")
+        assert len(ids) == sizes["eye"]
+        centroids = base.vertices[base.faces[ids]].mean(axis=1)
+        assert np.linalg.norm(centroids, axis=1).max() < 1.0 + 1e-6  # the icosphere's triangles, not the box's
+    assert len(select_region(spec({"material": "skin"}, tmp_path), base, "e")) == sizes["body"]
+    with pytest.raises(InputError, match=r"its materials: \['iris', 'skin'\]"):
+        select_region(spec({"material": "hair"}, tmp_path), base, "e")
