@@ -8,6 +8,7 @@ defaults:
   - step2: default
   - step3: default
   - step4: default
+  - preview: default      # preview.png of the output (conf/preview)
   - vlm: gemini          # which VLM answers init.orientation=vlm (conf/vlm: gemini | openai | replay)
   - _self_
 

@@ -241,7 +241,8 @@ def benchmark(example_dirs: list[str], cfg: dict, output_dir: str) -> list[dict]
     for (name, method), records in records_of.items():
         if records and method in cfg["export"]:
             export_outputs(examples[name]["example"], {r["stage"]: r for r in records}, stage_cached[name, method],
-                           str(out / "examples" / name / method), rows[name, method]["seconds"])
+                           str(out / "examples" / name / method), rows[name, method]["seconds"], cfg["preview"],
+                           str(Path(cfg["store_dir"]).resolve()))
     table = write_results(list(rows.values()), out)
     write_tables(table, out / "tables.md", cfg)
     if cfg["report"]:

@@ -70,7 +70,7 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
         records[name], cached[name] = record, was_cached or not computed_here(record)
         log.info("%s: %s in %.1f s", name, "cached" if cached[name] else "ran", record["seconds"])
         upstream = record
-    return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic)
+    return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic, cfg["preview"], store)
 
 
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path, server: EarlyServer | None = None) -> dict:

@@ -33,6 +33,7 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {  # group -> ("module:Class", 
     "baseline": ("meshon.baselines.config:BaselineConfig", ("method",)),  # the benchmark sets the method
     "evaluation": ("evaluation.config:EvaluationConfig", ()),
     "vlm": ("meshon.vlm.config:VLMConfig", ()),
+    "preview": ("meshon.render.config:RenderConfig", ()),
 }
 
 

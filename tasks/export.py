@@ -1,5 +1,7 @@
 """Writing the output folder contract from the stage records (not cached: it is only file copies)."""
 
+import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +19,36 @@ def _stage_summary(record: dict, cached: bool) -> dict:
     return {**record["metrics"], "seconds": record["seconds"], "cached": cached, "key": record["key"]}
 
 
+PREVIEW = "preview.png"
+
+
+def write_preview(base, fitted_vertices: np.ndarray, faces: np.ndarray, cfg: dict, key: str, store: Path,
+                  dst: Path) -> None:
+    """``preview.png``: the composition from ``cfg["views"]`` views in a grid, framed on the fitted accessory.
+
+    Rendered once per final result (kept in ``<store>/previews/<key>.png``), then copied.
+    """
+    kept = store / "previews" / f"{key}-{hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()[:8]}.png"
+    if not kept.is_file():
+        from meshon.io.images import save_png
+        from meshon.render.config import RenderConfig
+        from meshon.render.raycast import bounding_sphere, contact_sheet, render_views
+
+        render = RenderConfig(**{**cfg, "up": tuple(cfg["up"]), "front": tuple(cfg["front"]),
+                                 "albedo": tuple(cfg["albedo"])})
+        views = render_views([(base.vertices, base.faces), (fitted_vertices, faces)], render,
+                             frame=bounding_sphere([(fitted_vertices, faces)]))
+        columns = int(np.ceil(np.sqrt(len(views))))
+        blank = np.full_like(views[0], 255)
+        views += [blank] * (-len(views) % columns)
+        save_png(contact_sheet([views[k:k + columns] for k in range(0, len(views), columns)]), kept)
+    copy_file(kept, dst)
+
+
 @task(name="export_outputs")
-def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bool], output_dir: str, seconds: float) -> dict:
-    """Write fitted_accessory.*, composition.ply, transform.json, metrics.json and stages/ to output_dir."""
+def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bool], output_dir: str, seconds: float,
+                   preview: dict | None = None, store: str | None = None) -> dict:
+    """Write fitted_accessory.*, composition.ply, transform.json, metrics.json, stages/ and preview.png to output_dir."""
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     loaded = load_example(example["dir"])
@@ -37,6 +66,8 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     else:
         fitted_vertices = apply_matrix(np.asarray(final["matrix"]), acc.vertices)
     write_composition(loaded.base, fitted_vertices, acc.faces, out / "composition.ply")
+    if preview is not None and store is not None:
+        write_preview(loaded.base, fitted_vertices, acc.faces, preview, final["key"], Path(store), out / PREVIEW)
     write_json(
         out / "transform.json",
         {

@@ -35,6 +35,8 @@ FAST = [
     "step3.settle_iterations=10",
     "step4.iterations=30",
     "step4.settle_iterations=10",
+    "preview.width=96",
+    "preview.height=96",
     "progress=false",
 ]
 

@@ -84,3 +84,8 @@ def render_views(meshes: list[tuple[np.ndarray, np.ndarray]], cfg: RenderConfig,
         grey = np.clip(np.round(255.0 * shade), 0, 255).astype(np.uint8)
         images.append(np.repeat(grey[..., None], 3, axis=-1))
     return images
+
+
+def contact_sheet(rows: list[list[np.ndarray]]) -> np.ndarray:
+    """One image (rows x columns tiles) of equally sized (H, W, 3) views."""
+    return np.concatenate([np.concatenate(row, axis=1) for row in rows], axis=0)

@@ -11,7 +11,9 @@ import io
 import numpy as np
 
 from meshon.render.config import RenderConfig
-from meshon.render.raycast import bounding_sphere, render_views
+from meshon.render.raycast import bounding_sphere, contact_sheet, render_views
+
+__all__ = ["cameras_of", "composition_views", "contact_sheet", "object_views", "png", "turned"]
 from meshon.vlm.labels import Cameras
 
 
@@ -47,8 +49,3 @@ def composition_views(base: tuple[np.ndarray, np.ndarray], accessory: tuple[np.n
     """Views (H, W, 3) of base and posed accessory, framed on the accessory and the region."""
     frame = bounding_sphere([(np.concatenate([accessory[0], region_vertices]), accessory[1])])
     return render_views([base, accessory], cfg, frame=frame)
-
-
-def contact_sheet(rows: list[list[np.ndarray]]) -> np.ndarray:
-    """One image (rows x views tiles) of equally sized (H, W, 3) views."""
-    return np.concatenate([np.concatenate(row, axis=1) for row in rows], axis=0)

@@ -4,7 +4,9 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
+from PIL import Image
 
 from evaluation.independent_check import ipc_intersects, vertices_inside
 from flows.benchmark import run_benchmark
@@ -32,8 +34,13 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     example = EXAMPLES / "torus_capsule"
     out1 = tmp_path / "run1"
     metrics = run_compose(example, config(tmp_path), out1)
-    for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json"):
+    for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json", "preview.png"):
         assert (out1 / name).is_file(), name
+    preview = np.asarray(Image.open(out1 / "preview.png"))[..., 0]  # 2 x 2 views of 96 px
+    assert preview.shape == (192, 192)
+    for view in (preview[:96, :96], preview[:96, 96:], preview[96:, :96], preview[96:, 96:]):
+        accessory = (view > 40) & (view < 125)  # the accessory's darker grey (albedo 0.45), framed on it
+        assert accessory.mean() > 0.02
     for stage in ALL:
         assert (out1 / "stages" / stage / "record.json").is_file()
         assert (out1 / "stages" / stage / "history.json").is_file()
@@ -52,6 +59,7 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     run_compose(example, config(tmp_path), out2)
     assert all(stage_cached(out2).values())
     assert (out2 / "fitted_accessory.obj").read_text() == (out1 / "fitted_accessory.obj").read_text()
+    assert (out2 / "preview.png").read_bytes() == (out1 / "preview.png").read_bytes()  # kept in the store
 
     out3 = tmp_path / "run3"
     run_compose(example, config(tmp_path, "step3.iterations=20"), out3)
