@@ -96,9 +96,19 @@ def parse_retry_after(value: str | None) -> float | None:
 
 
 def extract_json(text: str) -> Any:
-    """The JSON value of an answer, tolerating a Markdown code fence around it."""
+    """The JSON object of an answer, tolerating a Markdown code fence or prose around it.
+
+    Raises ValueError (json.JSONDecodeError) when there is no parsable object.
+    """
     fenced = re.search(r"```(?:json)?\s*(.*?)```", text, re.DOTALL)
-    return json.loads(fenced.group(1) if fenced else text)
+    body = fenced.group(1) if fenced else text
+    try:
+        return json.loads(body)
+    except json.JSONDecodeError:
+        start, end = body.find("{"), body.rfind("}")
+        if start < 0 or end <= start:
+            raise
+        return json.loads(body[start : end + 1])  # "Here is the answer: {...}. Hope it helps."
 
 
 @dataclass

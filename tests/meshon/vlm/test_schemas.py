@@ -42,3 +42,16 @@ def test_wire_schema_is_strict_and_unbounded():
     assert entry_schema["additionalProperties"] is False
     assert set(entry_schema["required"]) == set(entry_schema["properties"])
     assert "minimum" not in str(wire_schema(MaterialAnswer)) and "minItems" not in str(wire_schema(DescriberAnswer))
+
+
+def test_answers_are_read_through_fences_and_prose():
+    import json as _json
+
+    from meshon.vlm.client import extract_json
+
+    value = {"E": 1.0, "nu": 0.3, "mu": 0.4}
+    for text in (_json.dumps(value), f"```json\n{_json.dumps(value)}\n```", f"Sure! {_json.dumps(value)} Hope it helps."):
+        assert extract_json(text) == value
+    for text in ("no json here", "{broken", "} {"):
+        with pytest.raises(ValueError):
+            extract_json(text)
