@@ -47,13 +47,12 @@ def run(name: str, turn: np.ndarray, cfg: dict) -> dict:
     accessory = dataclasses.replace(example.accessory, vertices=example.accessory.vertices @ turn.T)
     problem = build_problem(example.base, accessory, example.region_faces, RegionConfig(**cfg["region"]))
     upright = Oracle.frame([0.0, 0.0, 1.0], [0.0, 1.0, 0.0])
-    oracle = Oracle(cameras_of(semantic.render), upright, turn @ upright, base_azimuths(semantic, semantic.render),
+    oracle = Oracle(cameras_of(semantic.render), upright, turn @ upright, base_azimuths(semantic),
                     candidate_rotations(semantic))
     backend = OracleBackend(oracle)
     session = AgentSession(backend, init.vlm)
     tic = time.perf_counter()
-    choice = semantic_orientation(problem, ("accessory", "base"), semantic, semantic.render, session,
-                                  semantic.material_anchors, semantic.min_young)
+    choice = semantic_orientation(problem, ("accessory", "base"), semantic, session)
     seconds = time.perf_counter() - tic
     truth = upright @ (turn @ upright).T  # R* that puts the accessory's frame onto the base's
     sizes = np.array(backend.sizes)

@@ -136,9 +136,7 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
         atomic_write(folder / vertices_file, lambda p: np.save(p, file_vertices))
     copy_assets(accessory.path, folder)  # an OBJ's material library and textures, beside it
     for name, content in result.files.items():  # a stage's own artifacts (the VLM transcript and its images)
-        target = folder / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(target, lambda p, data=content: p.write_bytes(data))
+        atomic_write(folder / name, lambda p, data=content: p.write_bytes(data))
     write_json(folder / "history.json", result.history)
     write_json(folder / "config.json", cfg)
     record = StageRecord(

@@ -61,8 +61,7 @@ def vlm_initialize(problem: CompositionProblem, cfg: InitConfig, rng: np.random.
     session = AgentSession(make_backend(cfg.vlm), cfg.vlm)
     texts = (problem.accessory_text or "an accessory", problem.base_text or "a base object")
     semantic = cfg.semantic
-    choice = semantic_orientation(problem, texts, semantic, semantic.render, session, semantic.material_anchors,
-                                  semantic.min_young, progress)
+    choice = semantic_orientation(problem, texts, semantic, session, progress)
     pose = heuristic_pose(choice.rotation, cfg, rng)
     files = {"transcript.json": json.dumps(session.transcript(), indent=1).encode()}
     files.update({f"vlm_images/{h}.png": data for h, data in session.images.items()})

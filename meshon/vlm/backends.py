@@ -29,8 +29,7 @@ def is_local(url: str | None) -> bool:
 def api_key(cfg: VLMConfig) -> str | None:
     """The key from ``$<vlm.api_key_env>``; a hosted server without one is a configuration error."""
     key = os.environ.get(cfg.api_key_env) if cfg.api_key_env else None
-    needs_key = cfg.backend == "gemini" and not is_local(cfg.base_url) or (
-        cfg.backend == "openai" and not is_local(cfg.base_url))
+    needs_key = cfg.backend in ("gemini", "openai") and not is_local(cfg.base_url)
     if not key and needs_key:
         where = f"${cfg.api_key_env}" if cfg.api_key_env else "an environment variable named by vlm.api_key_env"
         raise ConfigError(f"vlm={cfg.backend} ({cfg.base_url or 'Google'}) needs an API key in {where}; export it, "

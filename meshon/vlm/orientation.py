@@ -24,7 +24,6 @@ from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
 from meshon.core.problem import CompositionProblem
-from meshon.render.config import RenderConfig
 from meshon.vlm import prompts
 from meshon.vlm.client import AgentSession
 from meshon.vlm.config import SemanticConfig
@@ -66,17 +65,17 @@ def candidate_rotations(cfg: SemanticConfig) -> np.ndarray:
     return rotations
 
 
-def base_azimuths(cfg: SemanticConfig, render: RenderConfig) -> np.ndarray:
+def base_azimuths(cfg: SemanticConfig) -> np.ndarray:
     """The base's trial rotations R_b (B, 3, 3): uniform azimuths about the up axis."""
-    up = np.asarray(render.up, float)
+    up = np.asarray(cfg.render.up, float)
     return np.stack([axis_rotation(up, 2 * np.pi * k / cfg.base_rotations) for k in range(cfg.base_rotations)])
 
 
 def semantic_orientation(problem: CompositionProblem, texts: tuple[str, str], cfg: SemanticConfig,
-                         render: RenderConfig, session: AgentSession, anchors: dict[str, dict[str, float]],
-                         min_young: float, progress: bool = False) -> SemanticChoice:
+                         session: AgentSession, progress: bool = False) -> SemanticChoice:
     """Run the three agents and choose R* (see the module docstring); ``texts`` = (accessory text, base text)."""
     target_text, base_text = texts
+    render, min_young = cfg.render, cfg.min_young
     cameras = cameras_of(render)
     views = cameras.views
     weights = ScoreWeights(cfg.face_weight, cfg.sequence_penalty)
@@ -92,7 +91,7 @@ def semantic_orientation(problem: CompositionProblem, texts: tuple[str, str], cf
 
     material = None
     if cfg.material:
-        system, text = prompts.material(target_text, described.material_description, anchors, min_young)
+        system, text = prompts.material(target_text, described.material_description, cfg.material_anchors, min_young)
         verified = session.ask("material_verifier", system, text, [], MaterialAnswer)
         young = max(verified.E, min_young)
         source = f"VLM material verifier ({described.material_description[:80]!r})"
@@ -103,8 +102,9 @@ def semantic_orientation(problem: CompositionProblem, texts: tuple[str, str], cf
     frame = described.canonical_reference
     bar = tqdm(total=cfg.base_rotations + cfg.candidates, desc="init VLM views", disable=not progress, leave=False)
     base_rows = []
-    for k, rb in enumerate(base_azimuths(cfg, render)):
-        system, text = prompts.scorer("BASE", base_text, frame.base, described.base_view_definitions, views)
+    azimuths = base_azimuths(cfg)
+    system, text = prompts.scorer("BASE", base_text, frame.base, described.base_view_definitions, views)
+    for k, rb in enumerate(azimuths):
         answer = session.ask("scorer_base", system, text, object_views(*base, rb, render), ScorerAnswer, check_views)
         labels = _labels(answer, views)
         consistency, frame_seen = base_consistency(labels, cameras, weights)
@@ -114,8 +114,8 @@ def semantic_orientation(problem: CompositionProblem, texts: tuple[str, str], cf
 
     rotations = candidate_rotations(cfg)
     target_labels = []
+    system, text = prompts.scorer("TARGET", target_text, frame.target, described.target_view_definitions, views)
     for rt in rotations:
-        system, text = prompts.scorer("TARGET", target_text, frame.target, described.target_view_definitions, views)
         answer = session.ask("scorer_target", system, text, object_views(*target, rt, render), ScorerAnswer,
                              check_views)
         target_labels.append(_labels(answer, views))
@@ -126,14 +126,11 @@ def semantic_orientation(problem: CompositionProblem, texts: tuple[str, str], cf
     if cfg.refine_samples > 0:
         rng = np.random.default_rng(cfg.seed)
         base_frame0 = rb.T @ frame_seen  # the base's canonical frame in its own coordinates
-        base_frame = refine_frame(base_frame0, base_azimuths(cfg, render), [row[2] for row in base_rows], cameras,
+        base_frame = refine_frame(base_frame0, azimuths, [row[2] for row in base_rows], cameras,
                                   weights, cfg.refine_samples, 180.0 / cfg.base_rotations, rng, axis=cameras.up)
         target_frame = refine_frame(rotation.T @ base_frame0, rotations, target_labels, cameras, weights,
                                     cfg.refine_samples, cfg.refine_angle, rng)
         rotation = base_frame @ target_frame.T  # R* X = Y: the accessory's frame onto the base's
-        log.debug("init VLM: base frame %s -> %s, accessory frame %s -> %s", base_frame0.round(3).tolist(),
-                  base_frame.round(3).tolist(), (choice.rotation.T @ base_frame0).round(3).tolist(),
-                  target_frame.round(3).tolist())
         log.info("init VLM: refined against every view's labels, %.1f degrees from the chosen candidate",
                  rotation_angle(choice.rotation, rotation))
 

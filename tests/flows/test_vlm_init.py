@@ -58,7 +58,7 @@ def oracle_for(cfg: dict) -> Oracle:
     init = InitConfig(**cfg["init"])
     semantic = init.semantic
     return Oracle(cameras_of(semantic.render), Oracle.frame(FRONT, UP), TURN @ Oracle.frame(FRONT, UP),
-                  base_azimuths(semantic, semantic.render), candidate_rotations(semantic))
+                  base_azimuths(semantic), candidate_rotations(semantic))
 
 
 def axes_of(matrix: list) -> tuple[np.ndarray, np.ndarray]:
