@@ -47,6 +47,8 @@ def check_config(cfg: dict[str, Any]) -> None:
         stage.spec.make_config(cfg[stage.section])
     if "init" in cfg["pipeline"] and cfg["init"]["orientation"] == "vlm":
         check_vlm(cfg["init"]["vlm"])
+    if "step4" in cfg["pipeline"]:
+        check_sds(cfg["step4"]["sds"])
     if "baseline" in cfg:
         from meshon.baselines.config import BaselineConfig
 
@@ -75,6 +77,19 @@ def check_vlm(section: dict[str, Any]) -> None:
             found = False
         if not found:
             raise ConfigError("vlm=gemini needs the google-genai package: pip install 'meshon[vlm]'")
+
+
+def check_sds(section: dict[str, Any]) -> None:
+    """With ``step4.sds.enabled=true`` the diffusion model must be on this machine (nothing is loaded)."""
+    from meshon.guidance.config import SDSConfig
+    from meshon.guidance.weights import ModelUnavailable, locate
+
+    sds = SDSConfig(**section)
+    if sds.enabled == "true" and sds.weight > 0:
+        try:
+            locate(sds.model)
+        except ModelUnavailable as error:
+            raise ConfigError(f"step4.sds.enabled=true: {error}") from None
 
 
 def check_example(spec: ExampleSpec, cfg: dict[str, Any]) -> None:

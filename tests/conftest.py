@@ -147,4 +147,4 @@ def brute_force_distance(points: np.ndarray, vertices: np.ndarray, faces: np.nda
     return np.linalg.norm(closest - pairs_p, axis=1).reshape(len(points), len(faces)).min(axis=1)
 
 
-from tests.models import offline, tiny_clip, tiny_llava  # noqa: E402, F401 - fixtures for every test
+from tests.models import offline, tiny_clip, tiny_if, tiny_llava, tiny_sd  # noqa: E402, F401 - fixtures for every test

@@ -1,9 +1,8 @@
-"""Tiny random CLIP and LLaVA models built from configs, saved to temporary folders (fixtures for every test).
+"""Tiny random CLIP, LLaVA and diffusion models built from configs, saved to temporary folders (fixtures for every test).
 
 Nothing is downloaded: the models are randomly initialised, a few kilobytes each.
 """
 
-import json
 
 import pytest
 import torch
@@ -66,15 +65,12 @@ def image_processor():
 @pytest.fixture(scope="session")
 def tiny_clip(tmp_path_factory, offline):
     """A random CLIP with a byte-level vocabulary (no merges), saved with its processor; returns (dir, model, proc)."""
-    from transformers import CLIPConfig, CLIPModel, CLIPProcessor, CLIPTokenizer
-    from transformers.models.clip.tokenization_clip import bytes_to_unicode
+    from transformers import CLIPConfig, CLIPModel, CLIPProcessor
+
+    from benchmarks.tiny_diffusion import byte_tokenizer
 
     folder = tmp_path_factory.mktemp("tiny_clip")
-    symbols = list(bytes_to_unicode().values())
-    vocab = [*symbols, *(s + "</w>" for s in symbols), "<|startoftext|>", "<|endoftext|>"]
-    (folder / "vocab.json").write_text(json.dumps({s: i for i, s in enumerate(vocab)}))
-    (folder / "merges.txt").write_text("#version: 0.2\n")
-    tokenizer = CLIPTokenizer(str(folder / "vocab.json"), str(folder / "merges.txt"))
+    tokenizer, vocab = byte_tokenizer(folder)
     processor = CLIPProcessor(image_processor=image_processor(), tokenizer=tokenizer)
     config = CLIPConfig(
         text_config=dict(
@@ -150,3 +146,20 @@ def tiny_llava(tmp_path_factory, offline):
     return plain, chat, model, processor
 
 
+
+
+
+@pytest.fixture(scope="session")
+def tiny_sd(tmp_path_factory, offline):
+    """A random latent pipeline (StableDiffusionPipeline, VAE 64 px -> 4 x 32 x 32 latents), saved; its folder."""
+    from benchmarks.tiny_diffusion import save_tiny_sd
+
+    return save_tiny_sd(tmp_path_factory.mktemp("tiny_sd"), SEED)
+
+
+@pytest.fixture(scope="session")
+def tiny_if(tmp_path_factory, offline):
+    """A random pixel pipeline (IFPipeline, 3 -> 6 channels with the learned variance, 32 px), saved; its folder."""
+    from benchmarks.tiny_diffusion import save_tiny_if
+
+    return save_tiny_if(tmp_path_factory.mktemp("tiny_if"), SEED)

@@ -18,7 +18,6 @@ proximity_weight: 1.0        # w_p
 barrier_weight: 1.0          # kappa of the IPC barrier
 elastic_weight: 3.0e-4       # lambda_e on the neo-Hookean energy (area-weighted, region units^2) and the bending energy
 thickness: 0.02              # shell thickness t of the bending energy E t^2/(24(1-nu^2)) sum (dtheta)^2 3|e|^2/A, region units; 0 = membrane only (not in the paper: without it soft shells crumple)
-sds_weight: 0.0              # lambda_SDS: diffusion guidance (a later stage; 0 = off)
 rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)
 ipc_margin: ${mul:1.5,${.barrier_h}}   # 1.5 h: base faces this close to the accessory enter the collision mesh, region units (> barrier_h)
 min_separation: 1.0e-5       # accepted steps keep the accessory this far from the base, region units
@@ -62,3 +61,34 @@ materials:
   gold: {E: 7.9e+7, nu: 0.42}
   titanium: {E: 1.1e+8, nu: 0.32}
   steel: {E: 2.0e+8, nu: 0.3}
+# Diffusion guidance (paper Sec. 3.4, following MeshUp): Score Distillation Sampling through a diffusers model
+sds:
+  enabled: auto              # auto: on when the model below loads from local files (else logged, and Step 4 runs without)
+                             # | true: required (a missing model stops the run before Init) | false: never loaded
+  model: DeepFloyd/IF-I-XL-v1.0   # hub id (read from the local Hugging Face cache only) or a save_pretrained folder;
+                             # pixel models (DeepFloyd IF stage I, 64 px: MeshUp's) and latent ones (Stable Diffusion 1.x/2.x)
+  variant: null              # weight variant to load, e.g. fp16 (null: the default weights)
+  weight: 1.0e-3             # lambda_SDS (the paper gives no value; uncalibrated here without model weights)
+  guidance_scale: 100.0      # classifier-free guidance s (MeshUp: 100)
+  t_min: 0.02                # t ~ U[t_min, t_max] of the training steps (MeshUp: 0.02 .. 0.98)
+  t_max: 0.98
+  trust_radius: 0.01         # while guided, no Step-4 iteration moves a vertex farther (region units): the sample's
+                             # linear model holds near where it was drawn
+  weighting: sds             # w(t) = 1 - alphabar_t (sds) | 1 (uniform)
+  prompt: "{base} wearing {accessory}"   # from example.yaml's texts
+  negative_prompt: ""
+  views: 4                   # random views per SDS sample, one batch through the model (MeshUp: 8)
+  render_size: 256           # pixels of each view, resized (anti-aliased) to the model's input size
+  azimuth: [0.0, 360.0]      # degrees around `up`, 0 = looking at the base's front
+  elevation: [-10.0, 60.0]   # degrees above the horizon (MeshUp: up to 60)
+  fov: [30.0, 60.0]          # vertical field of view, degrees
+  margin: 1.1                # the sphere around the accessory and the region / half the view height
+  up: [0.0, 1.0, 0.0]        # the base file's up axis
+  front: [0.0, 0.0, 1.0]     # the direction the base faces
+  base_margin: 3.0           # base faces within 3 framing radii are rendered around the accessory
+  albedo: [0.7, 0.7]         # grey of (accessory, base)
+  ambient: 0.25
+  background: 1.0
+  device: auto               # auto (cuda when available) | cpu | cuda
+  half_precision: true       # float16 model on CUDA (float32 on the CPU)
+  seed: 0

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from meshon.core.errors import require
+from meshon.guidance.config import SDSConfig
 
 
 def check_material(young: Any, poisson: Any, where: str) -> tuple[float, float]:
@@ -39,7 +40,7 @@ class Step4Config:
     barrier_weight: float  # kappa
     elastic_weight: float  # lambda_e (on the neo-Hookean membrane and the bending energy)
     thickness: float  # shell thickness t of the bending energy, region units (0: membrane only)
-    sds_weight: float  # lambda_SDS (0: no diffusion guidance)
+    sds: SDSConfig  # diffusion guidance (Score Distillation Sampling): step4.sds
     rebuild_every: int  # iterations between rebuilds of the accessory distance structure (paper: 20)
     ipc_margin: float  # base faces this close to the accessory enter the collision mesh, region units
     min_separation: float  # accepted steps keep the accessory this far from the base, region units
@@ -56,10 +57,12 @@ class Step4Config:
     materials: dict[str, dict[str, float]]
 
     def __post_init__(self) -> None:
+        if isinstance(self.sds, dict):
+            object.__setattr__(self, "sds", SDSConfig(**self.sds))
         for name in ("convergence_tol", "step_size", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
             require(getattr(self, name) > 0, f"step4.{name} must be positive, got {getattr(self, name)}")
         require(0 < self.settle_stiffness <= 1, f"step4.settle_stiffness must lie in (0, 1], got {self.settle_stiffness}")
-        for name in ("iterations", "settle_iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness", "sds_weight",
+        for name in ("iterations", "settle_iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness",
                      "max_backtracks", "area_floor"):
             require(getattr(self, name) >= 0, f"step4.{name} must be >= 0, got {getattr(self, name)}")
         require(self.rebuild_every >= 1, f"step4.rebuild_every must be at least 1, got {self.rebuild_every}")

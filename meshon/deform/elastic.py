@@ -5,8 +5,16 @@ shape); vertices come from the Poisson solve X = P(J) (:mod:`meshon.deform.poiss
 
     L = w_p L_p(X) + kappa (L_IPC(X) + L_self(X)) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
 
-is minimized by L-BFGS in J with a line search, until it converges. Every term is an integral
-over the surfaces divided by the accessory's area: L_p the area-weighted masked two-sided
+is minimized by L-BFGS in J with a line search, until it converges. L_SDS (``step4.sds``,
+:mod:`meshon.guidance`) is stochastic -- random views, timesteps and noise -- so it enters as its
+linear model at each accepted iterate x_k: L_SDS(x) ~ L_SDS(x_k) + g_k . (x - x_k), with g_k the SDS
+gradient in the vertices of one fresh sample (views batched through the model), trusted within
+``sds.trust_radius`` (no step moves a vertex farther, region units). The line search
+then sees a deterministic loss, the SDS gradient reaches J through the Poisson solve, the L-BFGS
+curvature pairs come from the deterministic terms only (a linear term has none), and the barrier
+and CCD bound every step as before: guidance can never push the accessory into the base.
+
+Every term is an integral over the surfaces divided by the accessory's area: L_p the area-weighted masked two-sided
 proximity (region points weigh by the region's area), L_IPC and L_self area-weighted IPC
 barriers against the base and of the accessory against itself, E_NH the neo-Hookean membrane and
 E_bend the discrete-shell bending energy (:mod:`meshon.deform.bending`, not in the paper: without
@@ -26,7 +34,8 @@ fraction of the collision-free step size, then the new shape must pass the exact
 accepted iterate is thus intersection-free along the whole path.
 
 Convergence: the loss falls by less than ``convergence_tol`` (relative) over
-``convergence_window`` iterations, or no step can be taken; ``iterations`` caps the count.
+``convergence_window`` iterations, or no step can be taken; ``iterations`` caps the count (and,
+with SDS, is the count: a stochastic loss has no convergence test).
 Step 4 never loosens the fit: if its end shape has a higher L_p or a higher median region gap
 than the rest shape (a stiff accessory the barrier pushed off its contacts), the rest shape is
 returned (``kept_start``).
@@ -60,11 +69,12 @@ from meshon.geometry.intersection import IntersectionTest
 from meshon.geometry.normalize import deformed_problem
 from meshon.geometry.self_intersection import WeldedMesh
 from meshon.geometry.volume import volume_change
+from meshon.guidance.sds import make_guidance
 from meshon.losses.proximity import RegionSurface, proximity_loss, squared_to_surface
 
 log = logging.getLogger(__name__)
 
-Guidance = Callable[[torch.Tensor, np.ndarray], torch.Tensor]  # (vertices (V, 3), faces (F, 3)) -> SDS loss
+Guidance = Callable[[torch.Tensor, np.ndarray], torch.Tensor]  # (vertices (V, 3), faces (F, 3)) -> SDS loss, differentiable
 TERMS = ("proximity", "barrier", "self_contact", "elastic", "bending")
 BACKTRACK_MIN, BACKTRACK_MAX = 0.1, 0.5  # a backtracking step shrinks by a factor within these (safeguards)
 STALLED_STEPS = 2  # steps in a row that no line search could take: nothing more to gain
@@ -88,7 +98,9 @@ class ElasticObjective:
 
     def __init__(self, problem: CompositionProblem, rest: WeldedMesh, material: Material, cfg: Step4Config,
                  guidance: Guidance | None) -> None:
-        self.cfg, self.guidance, self.material = cfg, guidance, material
+        self.cfg, self.material = cfg, material
+        self.guidance = guidance if guidance is not None and cfg.sds.weight > 0 else None
+        self.sds_model: tuple[torch.Tensor, float, torch.Tensor] | None = None  # (x_k (V, 3), L_SDS(x_k), g_k (V, 3))
         self.stiffness = cfg.barrier_weight  # kappa of the base barrier (the settle phase lowers it)
         self.faces, self.faces_t = rest.faces, torch.as_tensor(rest.faces)
         areas = vertex_areas(rest.vertices, rest.faces)
@@ -126,15 +138,24 @@ class ElasticObjective:
             "elastic": neo_hookean(x, self.shape, self.mu, self.lam) / area,
             "bending": bending_energy(x, self.hinges, self.material.young, self.material.poisson, cfg.thickness) / area,
         }
-        if self.guidance is not None and cfg.sds_weight > 0:
-            terms["sds"] = self.guidance(x, self.faces)
+        if self.sds_model is not None:
+            anchor, value, slope = self.sds_model
+            terms["sds"] = value + (slope * (x - anchor)).sum()  # the linear model of L_SDS at x_k
         return terms
+
+    def sample_sds(self, x: np.ndarray) -> None:
+        """A fresh SDS sample at shape x (V, 3): its value and gradient become the linear model of L_SDS."""
+        assert self.guidance is not None
+        leaf = torch.tensor(x, requires_grad=True)
+        loss = self.guidance(leaf, self.faces)
+        (slope,) = torch.autograd.grad(loss, leaf)
+        self.sds_model = (leaf.detach(), float(loss.detach()), slope.detach().to(leaf.dtype))
 
     def total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         cfg = self.cfg
         loss = (cfg.proximity_weight * terms["proximity"] + self.stiffness * terms["barrier"]
                 + cfg.barrier_weight * terms["self_contact"] + cfg.elastic_weight * (terms["elastic"] + terms["bending"]))
-        return loss + cfg.sds_weight * terms["sds"] if "sds" in terms else loss
+        return loss + cfg.sds.weight * terms["sds"] if "sds" in terms else loss
 
     def value(self, x: np.ndarray) -> float:
         with torch.no_grad():
@@ -194,7 +215,10 @@ class ElasticRun:
         self.jacobians = self.system.jacobians(weld.vertices)  # (F, 3, 3)
         self.x = self.system.solve(self.jacobians)  # (V, 3) = the rest shape (each component keeps its centroid)
         self.memory = LBFGSMemory(cfg.memory, self.preconditioner(material))
+        self.guided = self.objective.guidance is not None
         self.history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": [], "move": []}
+        if self.guided:
+            self.history["sds"] = []
         self.rejected = 0
         self.moved = 0.0
         self.evaluate()
@@ -208,16 +232,24 @@ class ElasticRun:
         stiffness = 2.0 * self.cfg.elastic_weight * (mu + lam) * areas + PRECONDITIONER_FLOOR
         return np.repeat(1.0 / stiffness, 9)
 
-    def evaluate(self) -> None:
-        """Loss, its terms and its gradient in J at the current Jacobians."""
+    def evaluate(self, resample: bool = True) -> None:
+        """Loss, its terms and its gradient in J at the current Jacobians (with SDS: a fresh sample at this shape
+        unless ``resample`` is false, when only a deterministic weight changed)."""
+        if self.guided and (resample or self.objective.sds_model is None):
+            self.objective.sample_sds(self.x)
         j = torch.tensor(self.jacobians, requires_grad=True)
         x = poisson_solve(j, self.system, known=self.x)
         terms = self.objective.terms(x)
         loss = self.objective.total(terms)
+        sds_gradient: np.ndarray | float = 0.0
+        if "sds" in terms:
+            (g,) = torch.autograd.grad(self.cfg.sds.weight * terms["sds"], j, retain_graph=True)
+            sds_gradient = g.detach().numpy().reshape(-1)
         loss.backward()
         self.loss, self.terms = float(loss.detach()), {k: float(v.detach()) for k, v in terms.items()}
         assert j.grad is not None
         self.gradient = j.grad.detach().numpy().reshape(-1).copy()
+        self.curvature_gradient = self.gradient - sds_gradient  # L-BFGS pairs: the deterministic terms only
 
     def checks(self) -> list[PathCheck]:
         if not self.cfg.ccd:  # the ablation of the path guarantee: end shapes are tested for crossings only
@@ -241,17 +273,22 @@ class ElasticRun:
         if len(self.memory) == 0:  # no curvature yet: the first step moves a vertex by at most step_size
             scale = cfg.step_size / max(float(np.abs(dx).max()), 1e-300)
             direction, dx, slope = direction * scale, dx * scale, slope * scale
+        if self.guided:  # the linear model of L_SDS holds near x_k only: a trust region
+            move = float(np.linalg.norm(dx, axis=1).max())
+            if move > cfg.sds.trust_radius:
+                scale = cfg.sds.trust_radius / move
+                direction, dx, slope = direction * scale, dx * scale, slope * scale
         candidates = LineSearchStep(self, dx, slope)
         alpha = safe_step(self.x, candidates, self.checks(), cfg.max_backtracks, cfg.ccd_fraction)
         if alpha == 0.0:
             self.memory.reset()
             self.rejected += 1
             return 0.0
-        old_gradient = self.gradient
+        old_gradient = self.curvature_gradient
         self.jacobians = self.jacobians + alpha * direction.reshape(self.jacobians.shape)
         self.x = self.system.solve(self.jacobians)
         self.evaluate()
-        self.memory.push(alpha * direction, self.gradient - old_gradient)
+        self.memory.push(alpha * direction, self.curvature_gradient - old_gradient)
         self.moved = float(alpha * np.linalg.norm(dx, axis=1).max())
         return alpha
 
@@ -259,6 +296,8 @@ class ElasticRun:
         self.history["loss"].append(self.loss)
         for key in TERMS:
             self.history[key].append(self.terms[key])
+        if self.guided:
+            self.history["sds"].append(self.terms["sds"])
         self.history["step"].append(alpha)
         self.history["move"].append(self.moved if alpha > 0 else 0.0)  # largest vertex move, region units
 
@@ -266,6 +305,8 @@ class ElasticRun:
         """The loss fell by less than convergence_tol (relative) over the last convergence_window iterations."""
         window = self.cfg.convergence_window
         losses = self.history["loss"]
+        if self.guided:  # a fresh SDS sample every iteration: a stochastic objective runs its iterations (as MeshUp)
+            return False
         if len(losses) <= window:
             return False
         return losses[-window - 1] - losses[-1] <= self.cfg.convergence_tol * abs(losses[-1])
@@ -276,7 +317,7 @@ class ElasticRun:
         for _ in tqdm(range(iterations), desc=desc, disable=not progress, leave=False):
             if decay is not None:
                 self.objective.stiffness *= decay
-                self.evaluate()  # the loss changed
+                self.evaluate(resample=False)  # the loss changed (not the shape)
             elif len(self.history["loss"]) % self.cfg.rebuild_every == 0:
                 self.rebuild()
             alpha = self.step()
@@ -290,20 +331,24 @@ class ElasticRun:
         """Back to the rest shape (Step 3's), its terms evaluated on pairs tracked there."""
         self.jacobians = self.system.jacobians(self.weld.vertices)
         self.x = self.system.solve(self.jacobians)
-        self.rebuild()
+        self.objective.pairs = self.objective.track(self.x)
+        self.evaluate()  # with SDS: a sample at the rest shape
 
     def rebuild(self) -> None:
         """Re-find the region -> accessory pairs on the current shape (the L-BFGS memory stays: the loss
         changes little, and its curvature not at all)."""
         self.objective.pairs = self.objective.track(self.x)
-        self.evaluate()
+        self.evaluate(resample=False)
 
 
 def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Config, *, progress: bool = False,
                    guidance: Guidance | None = None) -> StageResult:
-    """Deform the accessory posed at the intersection-free Step-3 pose; returns base-frame vertices."""
-    if cfg.sds_weight > 0 and guidance is None:
-        raise ValueError("step4.sds_weight > 0 needs an SDS guidance model, and none is configured")
+    """Deform the accessory posed at the intersection-free Step-3 pose; returns base-frame vertices.
+
+    ``guidance``: the SDS term (default: the one ``cfg.sds`` configures, see :func:`make_guidance`)."""
+    sds_info: dict[str, Any] = {"sds": guidance is not None and cfg.sds.weight > 0}
+    if guidance is None:
+        guidance, sds_info = make_guidance(problem, cfg.sds)
     pose = start.required_pose("step4")
     set_ipc_threads(cfg.ipc_threads)
     given = problem.accessory_material
@@ -356,7 +401,10 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
         "dihedral_change_max": float(np.degrees(bend.abs().max())) if len(bend) else 0.0,
         "self_contact_h": self_contact.h if self_contact else 0.0,
         "self_contact_excluded_vertices": self_contact.excluded_vertices if self_contact else 0,
+        **sds_info,
     }
+    if run.guided:
+        metrics["final_sds"] = run.terms["sds"]
     log.info("step4: loss %.4g after %d iterations (%s), volume change %+.2f%%, max strain %.3g, %d steps rejected",
              run.loss, iterations, "converged" if converged else "iteration cap", 100 * metrics["volume_change"],
              metrics["strain_max"], run.rejected)

@@ -89,3 +89,18 @@ def test_the_vlm_is_checked_before_any_stage(tmp_path, monkeypatch):
         _validate(folder, tmp_path, "init.orientation=vlm", "vlm=openai", "vlm.base_url=https://api.openai.com/v1")
     with pytest.raises(InputError, match=r"nothing.json: not a readable VLM transcript"):
         _validate(folder, tmp_path, "init.orientation=vlm", "vlm=replay", f"vlm.transcript={tmp_path / 'nothing.json'}")
+
+
+def test_a_required_diffusion_model_that_is_not_here_stops_the_command_before_init(tmp_path):
+    folder = _copy(tmp_path)
+    missing = tmp_path / "no_such_pipeline"
+    command = [sys.executable, "-m", "flows.compose", f"example_dir={folder}", f"output_dir={tmp_path / 'out'}",
+               f"store_dir={tmp_path / 'store'}", *FAST, f"step4.sds.model={missing}", "step4.sds.enabled=true"]
+    env = {"MESHON_EARLY_PREFECT_SERVER": "0", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path),
+           "HF_HUB_OFFLINE": "1"}
+    done = subprocess.run(command, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stderr[-2000:]
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and f"step4.sds.model={str(missing)!r}" in errors[0] and "save_pretrained" in errors[0]
+    assert not (tmp_path / "store" / "stages").exists()  # no stage ran
+    _validate(folder, tmp_path, f"step4.sds.model={missing}")  # auto: Step 4 runs without SDS, no error

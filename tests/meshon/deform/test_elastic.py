@@ -3,7 +3,6 @@
 from dataclasses import replace
 
 import numpy as np
-import pytest
 import torch
 import trimesh
 
@@ -72,12 +71,6 @@ def test_soft_ring_hugs_the_finger_and_a_stiff_one_does_not(cfg):
         assert not vertices_inside(problem.base_vertices, problem.base_faces, result.vertices).any()
     soft_gap = pose_metrics(deformed_problem(problem, soft.vertices), Pose.identity())["region_gap_median"]
     assert soft_gap < 0.7 * before
-
-
-def test_sds_weight_without_a_guidance_model_is_a_clear_error(cfg):
-    problem, pose = _loose_ring()
-    with pytest.raises(ValueError, match="SDS guidance"):
-        elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "sds_weight": 1.0}))
 
 
 def test_an_accessory_that_crosses_itself_keeps_those_crossings_and_gains_none(cfg):

@@ -1,0 +1,60 @@
+"""Where a diffusion model's weights are on this machine, without loading them (and without the network).
+
+``step4.sds.model`` is a folder written by ``DiffusionPipeline.save_pretrained`` or a hub id,
+looked up in the local Hugging Face cache only (``HF_HOME``, ``HF_HUB_CACHE``). Both checks are
+cheap, so validation and cache keys use them; loading is :mod:`meshon.guidance.prior`.
+"""
+
+import hashlib
+import json
+from pathlib import Path
+
+INDEX = "model_index.json"
+
+
+class ModelUnavailable(RuntimeError):
+    """The configured diffusion model is not on this machine; the message says how to provide it."""
+
+
+def how_to_provide(model: str) -> str:
+    return (f"step4.sds.model={model!r}: download it once on a machine with internet "
+            f"(`hf download {model}`, into the Hugging Face cache this machine reads: HF_HOME / HF_HUB_CACHE; "
+            "DeepFloyd IF also needs its licence accepted on the Hub), or set step4.sds.model to a folder "
+            "saved with DiffusionPipeline.save_pretrained; or run without diffusion guidance "
+            "(step4.sds.enabled=false)")
+
+
+def locate(model: str) -> Path:
+    """The folder holding the pipeline ``model`` (a local folder or a cached hub snapshot); ModelUnavailable if none."""
+    folder = Path(model).expanduser()
+    if folder.is_dir():
+        if not (folder / INDEX).is_file():
+            raise ModelUnavailable(f"{folder} has no {INDEX}: not a diffusers pipeline folder. " + how_to_provide(model))
+        return folder.resolve()
+    if model.startswith((".", "/", "~")) or model.count("/") > 1:
+        raise ModelUnavailable(f"{folder} does not exist. " + how_to_provide(model))
+    try:
+        from huggingface_hub import try_to_load_from_cache
+    except ImportError:  # pragma: no cover - diffusers depends on it
+        raise ModelUnavailable("step4.sds needs diffusers: pip install 'meshon[sds]'") from None
+    found = try_to_load_from_cache(model, INDEX)
+    if not isinstance(found, str):
+        raise ModelUnavailable(f"{model} is not in the local Hugging Face cache. " + how_to_provide(model))
+    return Path(found).parent
+
+
+def fingerprint(folder: Path) -> str:
+    """A hash of a pipeline folder's configs and weight file sizes: changes when the model does (cheap: no weights read)."""
+    digest = hashlib.sha256()
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(folder)).encode())
+        if path.suffix in (".json", ".txt"):
+            digest.update(path.read_bytes())
+        else:
+            digest.update(str(path.stat().st_size).encode())
+    return digest.hexdigest()[:16]
+
+
+def pipeline_class(folder: Path) -> str:
+    """The pipeline class a folder declares (``StableDiffusionPipeline``, ``IFPipeline``, ...)."""
+    return str(json.loads((folder / INDEX).read_text()).get("_class_name", "?"))
