@@ -6,8 +6,13 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.meshon-installed
 TORCH := torch==2.13.0
 DEB_PACKAGES := libusb-1.0-0 libgl1 libgomp1   # shared libraries the Open3D wheel links against
+# the headless browser of the viewer.html test
+TEST_DEB_PACKAGES := chromium
+# three.js of viewer.html, from the npm registry (0.170: its module build is one self-contained file)
+THREE_VERSION := 0.170.0
+THREE_DIR := vendor/three
 
-.PHONY: help setup system-deps demo test test-all lint benchmark check-examples check-scenarios bench bench-distance bench-step4 clean
+.PHONY: help setup system-deps vendor demo test test-all lint benchmark check-examples check-scenarios bench bench-distance bench-step4 clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -15,21 +20,33 @@ help:  ## list the targets
 setup: $(STAMP)  ## create .venv (torch first, then meshon with dev extras)
 
 $(STAMP): pyproject.toml
-	@$(MAKE) --no-print-directory system-deps
+	@$(MAKE) --no-print-directory system-deps vendor
 	$(PYTHON) -m venv $(VENV)
 	echo "$(TORCH)" > $(VENV)/constraints.txt
 	$(BIN)/pip install --quiet "$(TORCH)"
 	$(BIN)/pip install --quiet -c $(VENV)/constraints.txt -e ".[dev]"
 	touch $(STAMP)
 
-system-deps:  ## install (as root) or demand the Debian packages Open3D needs
+system-deps:  ## install (as root) or demand the Debian packages Open3D needs (and, as root, Chromium for the tests)
 	@if ! command -v dpkg >/dev/null; then \
 	  echo "note: not a Debian system; make sure the libraries of: $(DEB_PACKAGES) are installed"; exit 0; fi; \
 	missing=""; for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
-	if [ -z "$$missing" ]; then exit 0; fi; \
-	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
-	else echo "error: Open3D needs the Debian packages:$$missing"; \
-	     echo "       install them with: sudo apt-get install -y$$missing"; exit 1; fi
+	optional=""; for p in $(TEST_DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || optional="$$optional $$p"; done; \
+	if [ -z "$$missing$$optional" ]; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing $$optional; \
+	elif [ -n "$$missing" ]; then echo "error: Open3D needs the Debian packages:$$missing"; \
+	     echo "       install them with: sudo apt-get install -y$$missing"; exit 1; \
+	else echo "note: the viewer.html browser test is skipped without:$$optional (sudo apt-get install -y$$optional)"; fi
+
+vendor: $(THREE_DIR)/.vendored  ## three.js for viewer.html, from the npm registry (npm pack; checked against its published integrity)
+
+$(THREE_DIR)/.vendored:
+	@command -v npm >/dev/null || { echo "error: viewer.html needs three.js from the npm registry: install npm (sudo apt-get install -y npm)"; exit 1; }
+	rm -rf $(THREE_DIR) && mkdir -p $(THREE_DIR)
+	tmp=$$(mktemp -d) && (cd $$tmp && npm pack --silent three@$(THREE_VERSION) >/dev/null && tar xzf three-$(THREE_VERSION).tgz) && \
+	  cp $$tmp/package/build/three.module.min.js $$tmp/package/examples/jsm/controls/OrbitControls.js $$tmp/package/LICENSE $(THREE_DIR)/ && \
+	  rm -rf $$tmp
+	echo "three@$(THREE_VERSION) (MIT, see LICENSE)" > $@
 
 demo: $(STAMP)  ## fit the MakeHuman fedora on the MakeHuman head; outputs in outputs/demo
 	$(BIN)/python -m flows.compose example=hat_head_makehuman output_dir=outputs/demo

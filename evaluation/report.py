@@ -1,7 +1,8 @@
 """The benchmark's HTML report: summary tables, plots, and the renders of every result.
 
 Self-contained folder: ``report.html`` with ``plots/*.png`` and ``renders/<example>/<method>_<view>.png``
-beside it (copied from the evaluation artifacts), so the folder can be moved or published as is.
+beside it (copied from the evaluation artifacts), so the folder can be moved or published as is;
+each exported result (``export``) links its ``examples/<example>/<method>/viewer.html``.
 """
 
 import html
@@ -76,6 +77,9 @@ def write_report(table: pd.DataFrame, out: Path, cfg: dict) -> Path:
                 shutil.copyfile(src, dst)
                 cells.append(f"<td><img src='{dst.relative_to(out).as_posix()}' width='200'></td>")
             facts = "<br>".join(f"{k}: {_cell(row.get(k))}" for k in SUMMARY if k in row)
+            viewer = out / "examples" / str(example) / str(row["method"]) / "viewer.html"  # methods in `export`
+            if viewer.is_file():
+                facts += f"<br><a href='{html.escape(viewer.relative_to(out).as_posix())}'>open the 3D viewer</a>"
             parts.append(f"<tr><th>{html.escape(method_label(row['method']))}<br><small>{html.escape(str(row['status']))}</small></th>"
                          f"{''.join(cells)}<td style='text-align:left'>{facts}</td></tr>")
         parts.append("</table>")

@@ -2,6 +2,7 @@
 
 import hashlib
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -10,9 +11,15 @@ from prefect import task
 from meshon.core.certificate import LENGTH_UNIT, POSE_METRICS
 from meshon.core.frames import apply_matrix
 from meshon.io.assets import copy_assets
-from meshon.io.atomic import copy_file, write_json
+from meshon.io.atomic import atomic_write, copy_file, write_json
 from meshon.io.example import load_example
 from meshon.io.export import write_composition
+from meshon.io.viewer import StageView, ViewerAssetsMissing, load_three, viewer_html
+
+log = logging.getLogger("meshon.tasks")
+
+THREE = Path(__file__).resolve().parent.parent / "vendor" / "three"  # `make vendor`
+VIEWER = "viewer.html"
 
 
 def _stage_summary(record: dict, cached: bool) -> dict:
@@ -45,10 +52,30 @@ def write_preview(base, fitted_vertices: np.ndarray, faces: np.ndarray, cfg: dic
     copy_file(kept, dst)
 
 
+def write_viewer(loaded, records: dict[str, dict], cached: dict[str, bool], overall: dict, dst: Path) -> None:
+    """``viewer.html``: base, region, the accessory after every stage and the metrics (:mod:`meshon.io.viewer`)."""
+    try:
+        three = load_three(THREE)
+    except ViewerAssetsMissing as error:
+        log.warning("%s not written: %s", VIEWER, error)
+        return
+    acc = loaded.accessory
+    stages = []
+    for name, record in records.items():
+        vertices = (np.load(record["vertices"]) if record.get("vertices")
+                    else apply_matrix(np.asarray(record["matrix"]), acc.vertices))
+        shown = {k: record["metrics"][k] for k in POSE_METRICS if k in record["metrics"]}
+        stages.append(StageView(name, vertices, {**shown, "seconds": record["seconds"], "cached": cached[name]}))
+    title = f"{loaded.spec.accessory_text or acc.path.name} on {loaded.spec.base_text or loaded.base.path.name}"
+    page = viewer_html(title, loaded.base.vertices, loaded.base.faces, loaded.region_faces, acc.faces, stages,
+                       overall, three)
+    atomic_write(dst, lambda p: p.write_text(page))
+
+
 @task(name="export_outputs")
 def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bool], output_dir: str, seconds: float,
                    preview: dict | None = None, store: str | None = None) -> dict:
-    """Write fitted_accessory.*, composition.ply, transform.json, metrics.json, stages/ and preview.png to output_dir."""
+    """Write fitted_accessory.*, composition.ply, transform.json, metrics.json, stages/, preview.png and viewer.html."""
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     loaded = load_example(example["dir"])
@@ -88,4 +115,5 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
         "stages": {name: _stage_summary(r, cached[name]) for name, r in records.items()},
     }
     write_json(out / "metrics.json", metrics)
+    write_viewer(loaded, records, cached, metrics["overall"], out / VIEWER)
     return metrics

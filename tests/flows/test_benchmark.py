@@ -53,8 +53,9 @@ def test_benchmark_tables_report_cache_and_resume(tmp_path, prefect_server, tiny
     assert "<img src='renders/torus_capsule/ours_0.png'" in report and (out / "renders/torus_capsule/ours_3.png").is_file()
     assert (out / "plots" / "intersecting_faces.png").is_file()
     for method in ("ours", "best_icp"):
-        for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json"):
+        for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json", "viewer.html"):
             assert (out / "examples" / "torus_capsule" / method / name).is_file(), (method, name)
+        assert f"<a href='examples/torus_capsule/{method}/viewer.html'>" in report
 
     store = tmp_path / "store"
     before = artifact_dirs(store)

@@ -34,7 +34,7 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     example = EXAMPLES / "torus_capsule"
     out1 = tmp_path / "run1"
     metrics = run_compose(example, config(tmp_path), out1)
-    for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json", "preview.png"):
+    for name in ("fitted_accessory.obj", "composition.ply", "transform.json", "metrics.json", "preview.png", "viewer.html"):
         assert (out1 / name).is_file(), name
     preview = np.asarray(Image.open(out1 / "preview.png"))[..., 0]  # 2 x 2 views of 96 px
     assert preview.shape == (192, 192)
