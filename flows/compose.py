@@ -2,6 +2,10 @@
 
     python -m flows.compose example=hat_head_makehuman
     python -m flows.compose example_dir=/path/to/folder output_dir=out step1.iterations=200
+
+An example that lists ``accessories:`` is a scene: they are fitted in order, each on the base with
+the ones before it (:mod:`meshon.io.scene`), each with its own output folder
+(``accessories/<k>_<name>/``), and ``scene.glb`` + ``metrics.json`` for the whole.
 """
 
 # The entry point prepares Prefect's runtime before the heavy imports below.
@@ -28,18 +32,19 @@ from flows.plan import PlannedStage, compose_plan, example_entry, run_planned
 from flows.runtime import server_settings
 from flows.validate import validate_inputs
 from meshon.core.errors import InputError
-from meshon.io.example import read_example_spec
-from tasks.export import export_outputs
+from meshon.io.example import ExampleSpec, is_scene, read_example_spec, read_scene_specs
+from tasks.export import export_outputs, export_scene
 from tasks.store import computed_here
 
 log = logging.getLogger("meshon.flows")
 
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLES = REPO / "data" / "examples"
+SCENES = REPO / "data" / "scenes"  # built-in scenes (several accessories on one base)
 
 
 def builtin_examples() -> list[str]:
-    return sorted(p.name for p in EXAMPLES.iterdir() if (p / "example.yaml").is_file())
+    return sorted(p.name for folder in (EXAMPLES, SCENES) for p in folder.iterdir() if (p / "example.yaml").is_file())
 
 
 def resolve_example_dir(example: str | None, example_dir: str | None) -> Path:
@@ -47,19 +52,15 @@ def resolve_example_dir(example: str | None, example_dir: str | None) -> Path:
     if (example is None) == (example_dir is None):
         raise InputError(f"give exactly one of example=<name> (one of {builtin_examples()}) or example_dir=<folder>")
     if example is not None:
-        path = EXAMPLES / example
+        path = EXAMPLES / example if (EXAMPLES / example).is_dir() else SCENES / example
         if not path.is_dir():
             raise InputError(f"unknown built-in example {example!r}; choose one of {builtin_examples()}")
         return path
     return Path(example_dir).resolve()  # type: ignore[arg-type]
 
 
-@flow(name="compose")
-def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
-    """Fit the accessory of ``example_dir`` and write the output contract to ``output_dir``."""
-    tic = time.perf_counter()
-    example = example_entry(read_example_spec(example_dir), cfg["region"])
-    store = str(Path(cfg["store_dir"]).resolve())
+def fit(example: dict, cfg: dict, store: str) -> tuple[dict[str, dict], dict[str, bool]]:
+    """Every stage of the plan on one example (cached tasks): the records and whether each came from the cache."""
     records: dict[str, dict] = {}
     cached: dict[str, bool] = {}
     upstream = None
@@ -70,12 +71,56 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
         records[name], cached[name] = record, was_cached or not computed_here(record)
         log.info("%s: %s in %.1f s", name, "cached" if cached[name] else "ran", record["seconds"])
         upstream = record
+    return records, cached
+
+
+@flow(name="compose")
+def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
+    """Fit the accessory (or, in a scene, each accessory in turn) of ``example_dir``; write the outputs to ``output_dir``."""
+    tic = time.perf_counter()
+    store = str(Path(cfg["store_dir"]).resolve())
+    if is_scene(example_dir):
+        return compose_scene(read_scene_specs(example_dir), cfg, Path(output_dir), store, tic)
+    example = example_entry(read_example_spec(example_dir), cfg["region"])
+    records, cached = fit(example, cfg, store)
     return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic, cfg["preview"], store)
+
+
+def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, tic: float) -> dict:
+    """The accessories of a scene in order, each on the base with the ones fitted before it."""
+    import numpy as np
+
+    from meshon.core.frames import apply_matrix
+    from meshon.io.example import load_spec
+    from meshon.io.scene import derived_example
+
+    previous: list[tuple[Any, Any]] = []  # fitted accessories (vertices, faces), base file units
+    summary = []
+    for k, spec in enumerate(specs):
+        name = f"{k}_{spec.accessory_mesh.stem}"
+        folder = derived_example(spec, previous, Path(store) / "scenes")
+        example = example_entry(read_example_spec(folder), cfg["region"])
+        started = time.perf_counter()
+        records, cached = fit(example, cfg, store)
+        metrics = export_outputs(example, records, cached, str(out / "accessories" / name),
+                                 time.perf_counter() - started, cfg["preview"], store)
+        final = list(records.values())[-1]
+        accessory = load_spec(spec).accessory
+        vertices = (np.load(final["vertices"]) if final.get("vertices")
+                    else apply_matrix(np.asarray(final["matrix"]), accessory.vertices))
+        previous.append((vertices, accessory.faces))
+        fitted = out / "accessories" / name / f"fitted_accessory{spec.accessory_mesh.suffix.lower()}"
+        summary.append({"name": name, "mesh": str(spec.accessory_mesh), "fitted": str(fitted),
+                        "intersection_free": metrics["overall"]["intersection_free"],  # vs the base and the ones before
+                        "region_gap_median": metrics["overall"]["region_gap_median"],
+                        "all_cached": metrics["overall"]["all_cached"], "stages_cached": sum(cached.values())})
+        log.info("scene: %s fitted (%s)", name, "cached" if all(cached.values()) else "ran")
+    return export_scene(str(specs[0].base_mesh), summary, str(out), time.perf_counter() - tic)
 
 
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path, server: EarlyServer | None = None) -> dict:
     """Check every input, then run the flow with Prefect's result store (the cache records) under ``cfg['store_dir']``."""
-    validate_inputs([read_example_spec(example_dir)], cfg, output_dir)
+    validate_inputs(read_scene_specs(example_dir), cfg, output_dir)
     store = Path(cfg["store_dir"]).resolve()
     settings: dict[Any, str] = {PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(store / "prefect"), **server_settings(server)}
     with temporary_settings(updates=settings):
@@ -86,10 +131,8 @@ def _job(cfg: DictConfig, output_dir: Path) -> None:
     example_dir = resolve_example_dir(cfg.example, cfg.example_dir)
     metrics = run_compose(example_dir, to_plain(cfg), output_dir, EARLY_SERVER)
     overall = metrics["overall"]
-    log.info(
-        "wrote %s: intersection_free=%s region_gap_median=%.4g (%.1f s)",
-        output_dir, overall["intersection_free"], overall["region_gap_median"], overall["seconds"],
-    )
+    log.info("wrote %s: intersection_free=%s region_gap_median=%s (%.1f s)", output_dir, overall["intersection_free"],
+             overall.get("region_gap_median", "per accessory"), overall["seconds"])
 
 
 @hydra.main(config_path="../conf", config_name="compose", version_base="1.3")

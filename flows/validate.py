@@ -15,7 +15,7 @@ from typing import Any
 
 from meshon.core.errors import ConfigError, InputError
 from meshon.core.problem import RegionConfig
-from meshon.io.example import EXAMPLE_FILE, ExampleSpec, load_example
+from meshon.io.example import EXAMPLE_FILE, ExampleSpec, load_spec
 from tasks import pipeline
 
 log = logging.getLogger("meshon.flows")
@@ -94,7 +94,7 @@ def check_sds(section: dict[str, Any]) -> None:
 
 def check_example(spec: ExampleSpec, cfg: dict[str, Any]) -> None:
     """Load the example (meshes, region) and resolve its material when Step 4 will read it."""
-    load_example(spec.root)
+    load_spec(spec)
     if "step4" not in cfg["pipeline"]:
         return
     from meshon.deform.materials import resolve_material

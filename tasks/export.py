@@ -14,6 +14,7 @@ from meshon.io.assets import copy_assets
 from meshon.io.atomic import atomic_write, copy_file, write_json
 from meshon.io.example import load_example
 from meshon.io.export import write_composition
+from meshon.io.mesh import load_mesh
 from meshon.io.viewer import StageView, ViewerAssetsMissing, load_three, viewer_html
 
 log = logging.getLogger("meshon.tasks")
@@ -116,4 +117,43 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     }
     write_json(out / "metrics.json", metrics)
     write_viewer(loaded, records, cached, metrics["overall"], out / VIEWER)
+    return metrics
+
+
+@task(name="export_scene")
+def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, seconds: float) -> dict:
+    """A scene's ``scene.glb`` (the base and every fitted accessory, each with what its file carries) and
+    ``metrics.json``: each accessory's own result, and an independent exact check of every pair
+    (accessory-base and accessory-accessory)."""
+    import trimesh
+
+    from evaluation.independent_check import ipc_intersects
+
+    out = Path(output_dir)
+    base = load_mesh(base_mesh)
+    fitted = [load_mesh(a["fitted"]) for a in accessories]
+    pairs = []
+    for i, acc in enumerate(fitted):
+        pairs.append({"a": "base", "b": accessories[i]["name"],
+                      "intersecting": bool(ipc_intersects(base.vertices, base.faces, acc.vertices, acc.faces))})
+    for i in range(len(fitted)):
+        for j in range(i + 1, len(fitted)):
+            a, b = fitted[i], fitted[j]
+            pairs.append({"a": accessories[i]["name"], "b": accessories[j]["name"],
+                          "intersecting": bool(ipc_intersects(a.vertices, a.faces, b.vertices, b.faces))})
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.load(base_mesh, force="mesh", process=False), node_name="base", geom_name="base")
+    for a in accessories:
+        mesh = trimesh.load(a["fitted"], force="mesh", process=False)
+        scene.add_geometry(mesh, node_name=a["name"], geom_name=a["name"])
+    atomic_write(out / "scene.glb", lambda p: p.write_bytes(scene.export(file_type="glb")))
+    metrics = {
+        "overall": {"intersection_free": all(a["intersection_free"] for a in accessories)
+                    and not any(p["intersecting"] for p in pairs),
+                    "accessories": len(accessories), "seconds": seconds, "length_unit": LENGTH_UNIT,
+                    "all_cached": all(a["all_cached"] for a in accessories)},
+        "accessories": accessories,
+        "pairs": pairs,  # independent check (ipctk's exact edge-triangle tests) on the written files
+    }
+    write_json(out / "metrics.json", metrics)
     return metrics

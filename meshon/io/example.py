@@ -7,11 +7,21 @@
     region: region.txt   # face indices of the base mesh, whitespace separated -- or painted vertex colors,
                          # an OBJ group or material, a sphere (meshon/io/region.py)
 
+Several accessories on one base, fitted in order (each fitted one joins the base of the next):
+
+.. code-block:: yaml
+
+    base: {mesh: head.obj, text: "a head"}
+    accessories:
+      - {mesh: beanie.obj, text: "a beanie", material: wool, region: {sphere: {center: [0, 0.2, 0], radius: 0.1}}}
+      - {mesh: glasses.obj, text: "glasses", region: eyes.txt}
+
 Every key is checked: an unknown one is an error that names the closest valid key.
 """
 
 import difflib
 import hashlib
+import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,8 +40,9 @@ from meshon.io.region import RegionSpec, parse_region, select_region
 log = logging.getLogger(__name__)
 
 EXAMPLE_FILE = "example.yaml"
-KEYS = {"base", "accessory", "region"}  # of example.yaml
-MESH_KEYS = {"base": {"mesh", "text"}, "accessory": {"mesh", "text", "material"}}
+KEYS = {"base", "accessory", "region", "accessories"}  # of example.yaml
+MESH_KEYS = {"base": {"mesh", "text"}, "accessory": {"mesh", "text", "material"},
+             "accessories": {"mesh", "text", "material", "region"}}
 MATERIAL_KEYS = {"E", "nu"}
 
 
@@ -63,12 +74,16 @@ class ExampleSpec:
         return [self.root / EXAMPLE_FILE, self.base_mesh, self.accessory_mesh, *region, *assets]
 
     def fingerprint(self) -> str:
-        """Content hash of every input file (not of their paths): moving the folder keeps the cache.
+        """Content hash of every input file (not of their paths) and of what example.yaml says of them:
+        moving the folder keeps the cache, and so does adding another accessory to a scene.
 
         A texture or material library that is missing counts by its name, so adding it later is a change too.
         """
         digest = hashlib.sha256()
-        for path in self.files():
+        said = {"base_text": self.base_text, "accessory_text": self.accessory_text, "material": self.material,
+                "region": {k: v for k, v in vars(self.region).items() if k != "path"}}
+        digest.update(json.dumps(said, sort_keys=True, default=str).encode())
+        for path in self.files()[1:]:  # not example.yaml: its meaning is in `said`
             digest.update(path.read_bytes() if path.is_file() else f"missing {path.name}".encode())
         return digest.hexdigest()[:16]
 
@@ -111,8 +126,20 @@ def _material(value: Any, yaml_path: Path) -> str | dict[str, float] | None:
 
 
 def read_example_spec(root: str | Path) -> ExampleSpec:
-    """Parse and check ``<root>/example.yaml`` (files must exist; meshes are not read)."""
-    root = Path(root).resolve()
+    """Parse and check ``<root>/example.yaml`` of one accessory (files must exist; meshes are not read)."""
+    specs = read_scene_specs(root)
+    if is_scene(root):
+        raise InputError(f"{Path(root).resolve() / EXAMPLE_FILE}: lists accessories: (a scene); flows.compose fits "
+                         "them in order, the benchmark takes examples of one accessory")
+    return specs[0]
+
+
+def is_scene(root: str | Path) -> bool:
+    """Whether ``<root>/example.yaml`` lists ``accessories:`` (fitted in order) rather than one ``accessory:``."""
+    return "accessories" in _data(Path(root).resolve())[0]
+
+
+def _data(root: Path) -> tuple[dict[str, Any], Path]:
     yaml_path = root / EXAMPLE_FILE
     if not root.is_dir():
         raise InputError(f"{root}: example folder not found")
@@ -127,30 +154,66 @@ def read_example_spec(root: str | Path) -> ExampleSpec:
     if not isinstance(data, dict):
         raise InputError(f"{yaml_path}: must be a mapping with keys base, accessory, region")
     check_keys(data, KEYS, "", yaml_path)
+    return data, yaml_path
+
+
+def _accessory_entries(data: dict[str, Any], yaml_path: Path) -> list[tuple[dict[str, Any], Any, str]]:
+    """(entry, region, where) of the single ``accessory:`` + ``region:`` form or of each ``accessories:`` item."""
+    if "accessories" not in data:
+        accessory = _mesh_entry(data, "accessory", yaml_path)
+        if "region" not in data:
+            raise InputError(f"{yaml_path}: missing 'region' (a file of base face indices, or vertex_color, group, "
+                             f"material, sphere)")
+        return [(accessory, data["region"], "accessory")]
+    clash = sorted({"accessory", "region"} & set(data))
+    if clash:
+        raise InputError(f"{yaml_path}: give either accessory: + region: or accessories: (a list), not both ({clash})")
+    items = data["accessories"]
+    if not isinstance(items, list) or not items:
+        raise InputError(f"{yaml_path}: 'accessories' must be a non-empty list of {{mesh, text, material, region}}")
+    entries = []
+    for k, item in enumerate(items):
+        where = f"accessories[{k}]"
+        if not isinstance(item, dict) or "mesh" not in item or "region" not in item:
+            raise InputError(f"{yaml_path}: {where} must be a mapping with 'mesh' and 'region', got {item!r}")
+        check_keys(item, MESH_KEYS["accessories"], f"{where}.", yaml_path)
+        entries.append((item, item["region"], where))
+    return entries
+
+
+def read_scene_specs(root: str | Path) -> list[ExampleSpec]:
+    """Parse and check ``<root>/example.yaml``: one spec per accessory, in the order they are fitted."""
+    root = Path(root).resolve()
+    data, yaml_path = _data(root)
     base = _mesh_entry(data, "base", yaml_path)
-    accessory = _mesh_entry(data, "accessory", yaml_path)
-    if "region" not in data:
-        raise InputError(f"{yaml_path}: missing 'region' (a file of base face indices, or vertex_color, group, "
-                         f"material, sphere)")
-    paths = {"base mesh": root / str(base["mesh"]), "accessory mesh": root / str(accessory["mesh"])}
-    for what, path in paths.items():
-        if not path.is_file():
-            raise InputError(f"{yaml_path}: {what} file {path} not found")
-    material = _material(accessory.get("material"), yaml_path)
-    return ExampleSpec(
-        root=root,
-        base_mesh=paths["base mesh"],
-        accessory_mesh=paths["accessory mesh"],
-        region=parse_region(data["region"], root, str(yaml_path)),
-        base_text=base.get("text"),
-        accessory_text=accessory.get("text"),
-        material=material,
-    )
+    base_mesh = root / str(base["mesh"])
+    if not base_mesh.is_file():
+        raise InputError(f"{yaml_path}: base mesh file {base_mesh} not found")
+    specs = []
+    for accessory, region, where in _accessory_entries(data, yaml_path):
+        mesh = root / str(accessory["mesh"])
+        if not mesh.is_file():
+            raise InputError(f"{yaml_path}: {where} mesh file {mesh} not found" if where != "accessory"
+                             else f"{yaml_path}: accessory mesh file {mesh} not found")
+        specs.append(ExampleSpec(
+            root=root,
+            base_mesh=base_mesh,
+            accessory_mesh=mesh,
+            region=parse_region(region, root, str(yaml_path)),
+            base_text=base.get("text"),
+            accessory_text=accessory.get("text"),
+            material=_material(accessory.get("material"), yaml_path),
+        ))
+    return specs
 
 
 def load_example(root: str | Path) -> Example:
-    """Load and validate an example folder."""
-    spec = read_example_spec(root)
+    """Load and validate an example folder (of one accessory)."""
+    return load_spec(read_example_spec(root))
+
+
+def load_spec(spec: ExampleSpec) -> Example:
+    """Load both meshes of a spec and select its region."""
     base = load_mesh(spec.base_mesh)
     accessory = load_mesh(spec.accessory_mesh)
     region = select_region(spec.region, base, str(spec.root / EXAMPLE_FILE))

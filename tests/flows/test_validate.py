@@ -73,7 +73,7 @@ def test_the_command_reports_a_mistake_in_one_line_and_exits_2(tmp_path):
     assert done.returncode == 2, done.stderr[-2000:]
     errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
     assert errors == [f"error: {folder / 'example.yaml'}: unknown key 'materail'; valid keys: "
-                      "['accessory', 'base', 'region']"]
+                      "['accessories', 'accessory', 'base', 'region']"]
     assert "Traceback" not in done.stderr and not (tmp_path / "store" / "stages").exists()  # no stage ran
 
 
