@@ -110,7 +110,9 @@ def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, ti
                     else apply_matrix(np.asarray(final["matrix"]), accessory.vertices))
         previous.append((vertices, accessory.faces))
         fitted = out / "accessories" / name / f"fitted_accessory{spec.accessory_mesh.suffix.lower()}"
+        rigid = not final.get("vertices") or bool(final["metrics"].get("kept_start"))  # Step 4 kept Step 3's shape
         summary.append({"name": name, "mesh": str(spec.accessory_mesh), "fitted": str(fitted),
+                        "matrix": final["matrix"], "rigid": rigid,
                         "intersection_free": metrics["overall"]["intersection_free"],  # vs the base and the ones before
                         "region_gap_median": metrics["overall"]["region_gap_median"],
                         "all_cached": metrics["overall"]["all_cached"], "stages_cached": sum(cached.values())})

@@ -122,7 +122,8 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
 
 @task(name="export_scene")
 def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, seconds: float) -> dict:
-    """A scene's ``scene.glb`` (the base and every fitted accessory, each with what its file carries) and
+    """A scene's ``scene.glb`` (the base and every fitted accessory, each with what its file carries; a rigid
+    fit is the accessory's own file placed by its similarity transform as the node's matrix) and
     ``metrics.json``: each accessory's own result, and an independent exact check of every pair
     (accessory-base and accessory-accessory)."""
     import trimesh
@@ -144,8 +145,12 @@ def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, secon
     scene = trimesh.Scene()
     scene.add_geometry(trimesh.load(base_mesh, force="mesh", process=False), node_name="base", geom_name="base")
     for a in accessories:
-        mesh = trimesh.load(a["fitted"], force="mesh", process=False)
-        scene.add_geometry(mesh, node_name=a["name"], geom_name=a["name"])
+        if a["rigid"]:  # the accessory as its file has it, placed by the similarity as its node's matrix
+            mesh = trimesh.load(a["mesh"], force="mesh", process=False)
+            scene.add_geometry(mesh, node_name=a["name"], geom_name=a["name"], transform=np.asarray(a["matrix"]))
+        else:  # deformed: the fitted vertices, in base coordinates
+            mesh = trimesh.load(a["fitted"], force="mesh", process=False)
+            scene.add_geometry(mesh, node_name=a["name"], geom_name=a["name"])
     atomic_write(out / "scene.glb", lambda p: p.write_bytes(scene.export(file_type="glb")))
     metrics = {
         "overall": {"intersection_free": all(a["intersection_free"] for a in accessories)

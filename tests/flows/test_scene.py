@@ -18,7 +18,7 @@ from flows.compose import SCENES, run_compose
 from meshon.core.errors import InputError
 from meshon.io.example import read_example_spec, read_scene_specs
 from meshon.io.mesh import load_mesh
-from tests.conftest import FAST, MESHES, compose_config
+from tests.conftest import EXAMPLES, FAST, MESHES, compose_config
 
 pytestmark = [pytest.mark.usefixtures("prefect_server"), pytest.mark.slow]
 
@@ -60,8 +60,13 @@ def test_a_beanie_and_glasses_on_one_head_then_earrings_appended(tmp_path):
     assert beanie["stages"]["step4_elastic"]["young"] == 1000.0  # wool: Step 4 deforms it
     scene = trimesh.load(out / "scene.glb")
     assert sorted(scene.geometry) == sorted(["base", *names])
-    assert np.allclose(np.sort(scene.geometry[names[1]].vertices, axis=0), np.sort(fitted[1].vertices, axis=0),
-                       atol=1e-5)
+    placed = scene.dump(concatenate=False)  # each geometry moved by its node's matrix
+    for name, acc, entry in zip(names, fitted, metrics["accessories"], strict=True):
+        node, _ = scene.graph[name]
+        matrix = json.loads((out / "accessories" / name / "transform.json").read_text())["matrix"]
+        assert np.allclose(node, matrix if entry["rigid"] else np.eye(4), atol=1e-6)
+        mesh = next(m for m in placed if m.metadata.get("name") == name or m.metadata.get("node") == name)
+        assert np.allclose(np.sort(mesh.vertices, axis=0), np.sort(acc.vertices, axis=0), atol=1e-4)
 
     (folder / "example.yaml").write_text((folder / "example.yaml").read_text() + EARRINGS)
     three = run_compose(folder, cfg, tmp_path / "three")
@@ -85,3 +90,23 @@ def test_a_scene_lists_accessories_and_is_checked_like_an_example(tmp_path):
     (folder / "example.yaml").write_text(text + "region: glasses_region.txt\n")
     with pytest.raises(InputError, match="not both"):
         read_scene_specs(folder)
+
+
+def test_a_rigid_fit_is_the_accessory_file_placed_by_its_node_matrix(tmp_path):
+    """scene.glb: a rigid result is the original accessory with the similarity as its node's matrix."""
+    from tasks.export import export_scene
+
+    source = EXAMPLES / "torus_capsule"
+    ring = load_mesh(source / "accessory.obj")
+    matrix = np.eye(4)
+    matrix[:3, :3] = 1.5 * trimesh.transformations.rotation_matrix(0.3, [0, 1, 0])[:3, :3]
+    matrix[:3, 3] = [0.1, 0.2, 0.3]
+    trimesh.Trimesh(ring.vertices @ matrix[:3, :3].T + matrix[:3, 3], ring.faces, process=False).export(
+        tmp_path / "fitted.obj")
+    entry = {"name": "0_ring", "mesh": str(source / "accessory.obj"), "fitted": str(tmp_path / "fitted.obj"),
+             "matrix": matrix.tolist(), "rigid": True, "intersection_free": True, "all_cached": True}
+    metrics = export_scene.fn(str(source / "base.obj"), [entry], str(tmp_path), 1.0)
+    scene = trimesh.load(tmp_path / "scene.glb")
+    node, _ = scene.graph["0_ring"]
+    assert np.allclose(node, matrix) and np.allclose(scene.geometry["0_ring"].vertices, ring.vertices, atol=1e-6)
+    assert [p["a"] for p in metrics["pairs"]] == ["base"]
