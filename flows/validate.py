@@ -82,12 +82,12 @@ def check_vlm(section: dict[str, Any]) -> None:
 def check_sds(section: dict[str, Any]) -> None:
     """With ``step4.sds.enabled=true`` the diffusion model must be on this machine (nothing is loaded)."""
     from meshon.guidance.config import SDSConfig
-    from meshon.guidance.weights import ModelUnavailable, locate
+    from meshon.guidance.weights import ModelUnavailable, loadable
 
     sds = SDSConfig(**section)
     if sds.enabled == "true" and sds.weight > 0:
         try:
-            locate(sds.model)
+            loadable(sds.model, sds.device)
         except ModelUnavailable as error:
             raise ConfigError(f"step4.sds.enabled=true: {error}") from None
 

@@ -70,7 +70,7 @@ def write_viewer(loaded, records: dict[str, dict], cached: dict[str, bool], over
     title = f"{loaded.spec.accessory_text or acc.path.name} on {loaded.spec.base_text or loaded.base.path.name}"
     page = viewer_html(title, loaded.base.vertices, loaded.base.faces, loaded.region_faces, acc.faces, stages,
                        overall, three)
-    atomic_write(dst, lambda p: p.write_text(page))
+    atomic_write(dst, lambda p: p.write_text(page, encoding="utf-8"))
 
 
 @task(name="export_outputs")

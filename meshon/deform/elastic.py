@@ -283,6 +283,8 @@ class ElasticRun:
         if alpha == 0.0:
             self.memory.reset()
             self.rejected += 1
+            if self.guided:  # no step along this sample's direction: the next try draws a fresh one
+                self.evaluate()
             return 0.0
         old_gradient = self.curvature_gradient
         self.jacobians = self.jacobians + alpha * direction.reshape(self.jacobians.shape)

@@ -67,8 +67,12 @@ class SDSConfig:
             lo, hi = getattr(self, name)
             require(lo <= hi, f"step4.sds.{name} must be [low, high], got {[lo, hi]}")
         require(0 < self.fov[0] and self.fov[1] < 180, f"step4.sds.fov must lie in (0, 180), got {list(self.fov)}")
-        require(-90 <= self.elevation[0] and self.elevation[1] <= 90,
-                f"step4.sds.elevation must lie in [-90, 90], got {list(self.elevation)}")
+        require(-90 < self.elevation[0] and self.elevation[1] < 90,
+                f"step4.sds.elevation must lie in (-90, 90) (the cameras' up is the base's), got {list(self.elevation)}")
+        up, front = self.up, self.front
+        cross = (up[1] * front[2] - up[2] * front[1], up[2] * front[0] - up[0] * front[2],
+                 up[0] * front[1] - up[1] * front[0])
+        require(any(abs(c) > 1e-9 for c in cross), f"step4.sds.front {list(front)} must not be parallel to up {list(up)}")
         require(self.margin > 0 and self.base_margin > 0, "step4.sds.margin and base_margin must be positive")
         require(0 <= self.ambient <= 1, f"step4.sds.ambient must lie in [0, 1], got {self.ambient}")
         require("{" not in self.prompt.replace("{base}", "").replace("{accessory}", ""),

@@ -7,9 +7,9 @@ Two kinds of pipeline work, told apart by whether they have a VAE:
 * **pixel** (DeepFloyd IF stage I, 64 x 64): images in [-1, 1] at the UNet's ``sample_size``; a
   UNet that also predicts its variance (IF's 6 output channels) gives its first 3.
 
-SDS (DreamFusion; MeshUp's form): t ~ U{t_min T .. t_max T}, z_t = add_noise(z, eps, t), the
-classifier-free-guided prediction eps_hat = eps_u + s (eps_c - eps_u) with the UNet frozen and
-no gradient through it, and the loss 0.5 || z - sg(z - w(t) (eps_hat - eps)) ||^2 / B, whose
+SDS (DreamFusion; MeshUp's form): t ~ U{t_min T .. t_max T}, z_t = sqrt(abar_t) z + sqrt(1 - abar_t) eps,
+the classifier-free-guided prediction eps_hat = eps_u + s (eps_c - eps_u) with the UNet frozen and
+no gradient through it (a v-predicting model's v is turned into eps), and the loss 0.5 || z - sg(z - w(t) (eps_hat - eps)) ||^2 / B, whose
 gradient in z is w(t) (eps_hat - eps) -- the paper's grad_J L_SDS once it flows back through the
 renderer and the Poisson solve.
 """
@@ -49,7 +49,7 @@ def load_pipeline(cfg: SDSConfig, device: torch.device, dtype: torch.dtype) -> A
     try:
         pipe = diffusers.DiffusionPipeline.from_pretrained(folder, local_files_only=True, torch_dtype=dtype,
                                                            variant=cfg.variant, **skip)
-    except (OSError, ValueError) as error:
+    except (OSError, ValueError, ImportError) as error:  # ImportError: e.g. a T5 tokenizer without sentencepiece
         raise ModelUnavailable(f"step4.sds.model={cfg.model!r} ({folder}) did not load: {error}. "
                                + how_to_provide(cfg.model)) from None
     missing = [n for n in ("unet", "scheduler", "tokenizer", "text_encoder") if getattr(pipe, n, None) is None]
@@ -84,8 +84,8 @@ class DiffusionPrior:
         else:
             self.size = int(self.unet.config.sample_size)
         self.channels = int(self.unet.config.in_channels)
-        self.alphas = pipe.scheduler.alphas_cumprod.to(self.device, torch.float32)  # (T,)
-        self.scheduler = pipe.scheduler
+        self.alphas = pipe.scheduler.alphas_cumprod.to(self.device, torch.float32)  # (T,) alphabar_t
+        self.v_prediction = getattr(pipe.scheduler.config, "prediction_type", "epsilon") == "v_prediction"
         steps = len(self.alphas)
         self.t_range = (int(cfg.t_min * (steps - 1)), int(cfg.t_max * (steps - 1)))
         del pipe  # the text encoder is not needed any more
@@ -109,11 +109,16 @@ class DiffusionPrior:
                           device=generator.device).to(self.device)
         noise = torch.randn(z.shape, generator=generator, device=generator.device).to(self.device, self.dtype)
         with torch.no_grad():
-            noisy = self.scheduler.add_noise(z.detach(), noise, t)
+            # z_t = sqrt(alphabar) z + sqrt(1 - alphabar) eps, the form every DDPM-trained UNet takes (whatever
+            # sampler its pipeline ships: an Euler scheduler's add_noise is in its own sigma parametrization)
+            a = self.alphas[t].view(-1, 1, 1, 1)
+            noisy = (a.sqrt() * z.detach().float() + (1 - a).sqrt() * noise.float()).to(self.dtype)
             states = torch.cat([self.cond.expand(batch, -1, -1), self.uncond.expand(batch, -1, -1)])
             out = self.unet(torch.cat([noisy, noisy]), torch.cat([t, t]), encoder_hidden_states=states).sample
-            eps_c, eps_u = out[:, : self.channels].float().chunk(2)  # a learned-variance UNet: its first C channels
-            eps_hat = eps_u + self.cfg.guidance_scale * (eps_c - eps_u)
+            pred_c, pred_u = out[:, : self.channels].float().chunk(2)  # a learned-variance UNet: its first C channels
+            pred = pred_u + self.cfg.guidance_scale * (pred_c - pred_u)
+            # a v-predicting model (SD 2.x at 768 px): eps = sqrt(alphabar) v + sqrt(1 - alphabar) z_t
+            eps_hat = a.sqrt() * pred + (1 - a).sqrt() * noisy.float() if self.v_prediction else pred
             w = (1.0 - self.alphas[t]) if self.cfg.weighting == "sds" else torch.ones_like(self.alphas[t])
             grad = torch.nan_to_num(w.view(-1, 1, 1, 1) * (eps_hat - noise.float()))
         z = z.float()

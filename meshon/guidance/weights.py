@@ -37,10 +37,28 @@ def locate(model: str) -> Path:
         from huggingface_hub import try_to_load_from_cache
     except ImportError:  # pragma: no cover - diffusers depends on it
         raise ModelUnavailable("step4.sds needs diffusers: pip install 'meshon[sds]'") from None
-    found = try_to_load_from_cache(model, INDEX)
+    try:
+        found = try_to_load_from_cache(model, INDEX)
+    except ValueError as error:  # not a valid hub id (huggingface_hub's HFValidationError)
+        raise ModelUnavailable(f"{model!r} is neither a folder nor a hub id ({error}). " + how_to_provide(model)) from None
     if not isinstance(found, str):
         raise ModelUnavailable(f"{model} is not in the local Hugging Face cache. " + how_to_provide(model))
     return Path(found).parent
+
+
+def loadable(model: str, device: str) -> Path:
+    """:func:`locate`, plus what loading needs besides the files (diffusers, a CUDA device when asked for)."""
+    import importlib.util
+
+    folder = locate(model)
+    if importlib.util.find_spec("diffusers") is None:
+        raise ModelUnavailable("step4.sds needs the diffusers package: pip install 'meshon[sds]'")
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ModelUnavailable("step4.sds.device=cuda, but torch sees no CUDA device here (use auto or cpu)")
+    return folder
 
 
 def fingerprint(folder: Path) -> str:

@@ -40,6 +40,7 @@ def derived_example(spec: ExampleSpec, previous: list[tuple[np.ndarray, np.ndarr
     base = load_mesh(spec.base_mesh)
     region = select_region(spec.region, base, str(spec.root / EXAMPLE_FILE))
     digest = hashlib.sha256(spec.fingerprint().encode())
+    digest.update(f"{spec.base_mesh}\n{spec.accessory_mesh}".encode())  # the folder refers to these files by path
     for v, f in previous:
         digest.update(np.ascontiguousarray(v, "<f8").tobytes())
         digest.update(np.ascontiguousarray(f, "<i8").tobytes())

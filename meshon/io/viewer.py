@@ -39,7 +39,7 @@ def load_three(folder: Path) -> dict[str, str]:
     if missing:
         raise ViewerAssetsMissing(f"{folder}: {', '.join(missing)} missing; vendor three.js with `make vendor` "
                                   "(npm pack three from the npm registry)")
-    return {module: (folder / name).read_text() for module, name in THREE_FILES.items()}
+    return {module: (folder / name).read_text(encoding="utf-8") for module, name in THREE_FILES.items()}
 
 
 def _b64(array: np.ndarray, dtype: str) -> str:

@@ -129,3 +129,25 @@ def test_step4_with_sds_moves_differently_stays_free_and_lambda_zero_changes_not
     assert np.abs(with_sds.vertices - without.vertices).max() > 1e-6
     for result in (with_sds, without):
         assert pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())["intersection_free"]
+
+
+@pytest.mark.parametrize("prediction", ["epsilon", "v_prediction"])
+def test_a_unet_that_predicts_the_true_noise_or_v_gives_zero_sds(cfg, tiny_sd, prediction):
+    """An oracle UNet (the true eps, or the true v = sqrt(abar) eps - sqrt(1 - abar) z): nothing to distil."""
+    from types import SimpleNamespace
+
+    prior = DiffusionPrior(sds_config(cfg, tiny_sd, guidance_scale=7.5), "a finger wearing a ring")
+    prior.v_prediction = truth = prediction == "v_prediction"
+    images = torch.rand(2, 3, 48, 48, generator=torch.Generator().manual_seed(3))
+    z = prior.encode(images).detach().float()
+
+    def oracle(noisy, t, encoder_hidden_states):
+        a = prior.alphas[t].view(-1, 1, 1, 1)
+        clean = torch.cat([z, z])
+        eps = (noisy - a.sqrt() * clean) / (1 - a).sqrt()
+        return SimpleNamespace(sample=a.sqrt() * eps - (1 - a).sqrt() * clean if truth else eps)
+
+    prior.unet = oracle
+    assert float(prior.sds(images, torch.Generator().manual_seed(5)).detach()) < 1e-6
+    prior.v_prediction = not prior.v_prediction  # read as the other parametrization: a real, wrong gradient
+    assert float(prior.sds(images, torch.Generator().manual_seed(5)).detach()) > 1e-2
