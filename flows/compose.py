@@ -33,7 +33,7 @@ from flows.runtime import server_settings
 from flows.validate import validate_inputs
 from meshon.core.errors import InputError
 from meshon.io.example import ExampleSpec, is_scene, read_example_spec, read_scene_specs
-from tasks.export import export_outputs, export_scene
+from tasks.export import export_outputs, export_scene, fitted_vertices
 from tasks.store import computed_here
 
 log = logging.getLogger("meshon.flows")
@@ -88,10 +88,7 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
 
 def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, tic: float) -> dict:
     """The accessories of a scene in order, each on the base with the ones fitted before it."""
-    import numpy as np
-
-    from meshon.core.frames import apply_matrix
-    from meshon.io.example import load_spec
+    from meshon.io.mesh import load_mesh
     from meshon.io.scene import derived_example
 
     previous: list[tuple[Any, Any]] = []  # fitted accessories (vertices, faces), base file units
@@ -105,10 +102,8 @@ def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, ti
         metrics = export_outputs(example, records, cached, str(out / "accessories" / name),
                                  time.perf_counter() - started, cfg["preview"], store)
         final = list(records.values())[-1]
-        accessory = load_spec(spec).accessory
-        vertices = (np.load(final["vertices"]) if final.get("vertices")
-                    else apply_matrix(np.asarray(final["matrix"]), accessory.vertices))
-        previous.append((vertices, accessory.faces))
+        accessory = load_mesh(spec.accessory_mesh)
+        previous.append((fitted_vertices(final, accessory.vertices), accessory.faces))
         fitted = out / "accessories" / name / f"fitted_accessory{spec.accessory_mesh.suffix.lower()}"
         rigid = not final.get("vertices") or bool(final["metrics"].get("kept_start"))  # Step 4 kept Step 3's shape
         summary.append({"name": name, "mesh": str(spec.accessory_mesh), "fitted": str(fitted),

@@ -53,6 +53,13 @@ def write_preview(base, fitted_vertices: np.ndarray, faces: np.ndarray, cfg: dic
     copy_file(kept, dst)
 
 
+def fitted_vertices(record: dict, accessory_vertices: np.ndarray) -> np.ndarray:
+    """The accessory (Va, 3) after a stage, base file units: Step 4's vertices, or the stage's similarity applied."""
+    if record.get("vertices"):  # a deformed accessory (Step 4)
+        return np.load(record["vertices"])
+    return apply_matrix(np.asarray(record["matrix"]), accessory_vertices)
+
+
 def write_viewer(loaded, records: dict[str, dict], cached: dict[str, bool], overall: dict, dst: Path) -> None:
     """``viewer.html``: base, region, the accessory after every stage and the metrics (:mod:`meshon.io.viewer`)."""
     try:
@@ -63,8 +70,7 @@ def write_viewer(loaded, records: dict[str, dict], cached: dict[str, bool], over
     acc = loaded.accessory
     stages = []
     for name, record in records.items():
-        vertices = (np.load(record["vertices"]) if record.get("vertices")
-                    else apply_matrix(np.asarray(record["matrix"]), acc.vertices))
+        vertices = fitted_vertices(record, acc.vertices)
         shown = {k: record["metrics"][k] for k in POSE_METRICS if k in record["metrics"]}
         stages.append(StageView(name, vertices, {**shown, "seconds": record["seconds"], "cached": cached[name]}))
     title = f"{loaded.spec.accessory_text or acc.path.name} on {loaded.spec.base_text or loaded.base.path.name}"
@@ -89,13 +95,10 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     copy_file(Path(final["dir"]) / f"fitted_accessory{suffix}", out / f"fitted_accessory{suffix}")
     copy_assets(loaded.accessory.path, out)  # an OBJ's material library and textures, beside it
     acc = loaded.accessory
-    if final.get("vertices"):  # a deformed accessory (Step 4)
-        fitted_vertices = np.load(final["vertices"])
-    else:
-        fitted_vertices = apply_matrix(np.asarray(final["matrix"]), acc.vertices)
-    write_composition(loaded.base, fitted_vertices, acc.faces, out / "composition.ply")
+    fitted = fitted_vertices(final, acc.vertices)
+    write_composition(loaded.base, fitted, acc.faces, out / "composition.ply")
     if preview is not None and store is not None:
-        write_preview(loaded.base, fitted_vertices, acc.faces, preview, final["key"], Path(store), out / PREVIEW)
+        write_preview(loaded.base, fitted, acc.faces, preview, final["key"], Path(store), out / PREVIEW)
     write_json(
         out / "transform.json",
         {

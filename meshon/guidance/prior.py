@@ -14,6 +14,7 @@ gradient in z is w(t) (eps_hat - eps) -- the paper's grad_J L_SDS once it flows 
 renderer and the Poisson solve.
 """
 
+import json
 import logging
 from typing import Any
 
@@ -42,8 +43,6 @@ def load_pipeline(cfg: SDSConfig, device: torch.device, dtype: torch.dtype) -> A
         import diffusers
     except ImportError:
         raise ModelUnavailable("step4.sds needs the diffusers package: pip install 'meshon[sds]'") from None
-    import json
-
     index = json.loads((folder / "model_index.json").read_text())
     skip = {name: None for name in SKIPPED if name in index}
     try:

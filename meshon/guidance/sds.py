@@ -14,8 +14,10 @@ import torch
 
 from meshon.core.problem import CompositionProblem
 from meshon.guidance.config import SDSConfig
-from meshon.guidance.views import frame_sphere, sample_cameras
+from meshon.guidance.views import sample_cameras
+from meshon.guidance.weights import ModelUnavailable
 from meshon.render.differentiable import Shading, render_grey
+from meshon.render.raycast import bounding_sphere
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +43,7 @@ class SDSGuidance:
     def render(self, x: torch.Tensor, faces: np.ndarray) -> torch.Tensor:
         """Grey views (B, 3, S, S) of the accessory x (V, 3) on the base, framed on it and the region."""
         points = np.concatenate([x.detach().cpu().numpy(), self.problem.region_vertices])
-        center, radius = frame_sphere(points)
+        center, radius = bounding_sphere([(points, faces)])
         cameras = sample_cameras(center, radius, self.cfg, self.rng)
         images = render_grey(x, faces, cameras, self.cfg.render_size, self.shading, self.base_context(center, radius))
         return images[:, None].expand(-1, 3, -1, -1)
@@ -52,8 +54,6 @@ class SDSGuidance:
 
 def make_guidance(problem: CompositionProblem, cfg: SDSConfig) -> tuple[SDSGuidance | None, dict[str, Any]]:
     """The SDS guidance ``step4.sds`` asks for, or None; and what to report of it in the metrics."""
-    from meshon.guidance.weights import ModelUnavailable
-
     if not cfg.active:
         reason = "step4.sds.enabled=false" if cfg.enabled == "false" else "step4.sds.weight=0"
         return None, {"sds": False, "sds_reason": reason}

@@ -25,12 +25,17 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+def orbit_basis(up: tuple[float, ...], front: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit (up, front, side) of an orbit: ``front`` made horizontal, side = up x front."""
+    u = _unit(np.asarray(up, float))
+    f = np.asarray(front, float)
+    f = _unit(f - f @ u * u)  # the horizontal part of `front`
+    return u, f, np.cross(u, f)
+
+
 def camera_eyes(center: np.ndarray, radius: float, cfg: RenderConfig) -> np.ndarray:
     """Camera positions (views, 3) on the orbit around a bounding sphere (center (3,), radius)."""
-    up = _unit(np.asarray(cfg.up, float))
-    front = np.asarray(cfg.front, float)
-    front = _unit(front - front @ up * up)  # the horizontal part of `front`
-    side = np.cross(up, front)
+    up, front, side = orbit_basis(cfg.up, cfg.front)
     distance = cfg.margin * radius / np.sin(np.radians(cfg.fov) / 2)
     elevation = np.radians(cfg.elevation)
     azimuths = np.radians(cfg.azimuth_offset + 360.0 * np.arange(cfg.views) / cfg.views)
