@@ -38,13 +38,16 @@ system-deps:  ## install (as root) or demand the Debian packages Open3D needs (a
 	     echo "       install them with: sudo apt-get install -y$$missing"; exit 1; \
 	else echo "note: the viewer.html browser test is skipped without:$$optional (sudo apt-get install -y$$optional)"; fi
 
-vendor: $(THREE_DIR)/.vendored  ## three.js for viewer.html, from the npm registry (npm pack; checked against its published integrity)
+THREE_STAMP := $(THREE_DIR)/.vendored-$(THREE_VERSION)-gltf
+vendor: $(THREE_STAMP)  ## three.js for viewer.html, from the npm registry (npm pack; checked against its published integrity)
 
-$(THREE_DIR)/.vendored:
+$(THREE_STAMP):
 	@command -v npm >/dev/null || { echo "error: viewer.html needs three.js from the npm registry: install npm (sudo apt-get install -y npm)"; exit 1; }
 	rm -rf $(THREE_DIR) && mkdir -p $(THREE_DIR)
 	tmp=$$(mktemp -d) && (cd $$tmp && npm pack --silent three@$(THREE_VERSION) >/dev/null && tar xzf three-$(THREE_VERSION).tgz) && \
-	  cp $$tmp/package/build/three.module.min.js $$tmp/package/examples/jsm/controls/OrbitControls.js $$tmp/package/LICENSE $(THREE_DIR)/ && \
+	  cp $$tmp/package/build/three.module.min.js $$tmp/package/examples/jsm/controls/OrbitControls.js \
+	     $$tmp/package/examples/jsm/loaders/GLTFLoader.js $$tmp/package/examples/jsm/utils/BufferGeometryUtils.js \
+	     $$tmp/package/LICENSE $(THREE_DIR)/ && \
 	  rm -rf $$tmp
 	echo "three@$(THREE_VERSION) (MIT, see LICENSE)" > $@
 

@@ -20,8 +20,16 @@ WELD = 1e-9  # coincident vertices: closer than this fraction of the bounding-bo
 TOUCH = 1e-7  # a triangle straddles a plane when its vertices lie farther than this fraction of the diagonal on both sides
 
 
+def proper_faces(faces: np.ndarray) -> np.ndarray:
+    """The triangles with three distinct corners (one with a repeated index is a segment: no edge set for ipctk)."""
+    faces = np.asarray(faces)
+    return faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+
+
 def ipc_intersects(base_v: np.ndarray, base_f: np.ndarray, acc_v: np.ndarray, acc_f: np.ndarray) -> bool:
-    """Exact triangle-triangle (edge-triangle) test between the two meshes, self-intersections ignored."""
+    """Exact triangle-triangle (edge-triangle) test between the two meshes, self-intersections ignored
+    (triangles with a repeated corner index are left out)."""
+    base_f, acc_f = proper_faces(base_f), proper_faces(acc_f)
     vertices = np.vstack([base_v, acc_v]).astype(np.float64)
     faces = np.vstack([base_f, acc_f + len(base_v)]).astype(np.int32)
     edges = igl.edges(faces.astype(np.int64)).astype(np.int32)

@@ -33,7 +33,7 @@ from flows.runtime import server_settings
 from flows.validate import validate_inputs
 from meshon.core.errors import InputError
 from meshon.io.example import ExampleSpec, is_scene, read_example_spec, read_scene_specs
-from tasks.export import export_outputs, export_scene, fitted_vertices
+from tasks.export import export_outputs, export_scene, fitted_vertices, is_rigid
 from tasks.store import computed_here
 
 log = logging.getLogger("meshon.flows")
@@ -83,7 +83,8 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
         return compose_scene(read_scene_specs(example_dir), cfg, Path(output_dir), store, tic)
     example = example_entry(read_example_spec(example_dir), cfg["region"])
     records, cached = fit(example, cfg, store)
-    return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic, cfg["preview"], store)
+    return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic, cfg["preview"], store,
+                          cfg["rig"])
 
 
 def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, tic: float) -> dict:
@@ -105,14 +106,14 @@ def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, ti
         accessory = load_mesh(spec.accessory_mesh)
         previous.append((fitted_vertices(final, accessory.vertices), accessory.faces))
         fitted = out / "accessories" / name / f"fitted_accessory{spec.accessory_mesh.suffix.lower()}"
-        rigid = not final.get("vertices") or bool(final["metrics"].get("kept_start"))  # Step 4 kept Step 3's shape
+        rigid = is_rigid(final)
         summary.append({"name": name, "mesh": str(spec.accessory_mesh), "fitted": str(fitted),
                         "matrix": final["matrix"], "rigid": rigid,
                         "intersection_free": metrics["overall"]["intersection_free"],  # vs the base and the ones before
                         "region_gap_median": metrics["overall"]["region_gap_median"],
                         "all_cached": metrics["overall"]["all_cached"], "stages_cached": sum(cached.values())})
         log.info("scene: %s fitted (%s)", name, "cached" if all(cached.values()) else "ran")
-    return export_scene(str(specs[0].base_mesh), summary, str(out), time.perf_counter() - tic)
+    return export_scene(str(specs[0].base_mesh), summary, str(out), time.perf_counter() - tic, cfg["rig"])
 
 
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path, server: EarlyServer | None = None) -> dict:

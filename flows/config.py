@@ -34,6 +34,7 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {  # group -> ("module:Class", 
     "evaluation": ("evaluation.config:EvaluationConfig", ()),
     "vlm": ("meshon.vlm.config:VLMConfig", ()),
     "preview": ("meshon.render.config:RenderConfig", ()),
+    "rig": ("meshon.rig.config:RigConfig", ()),
 }
 
 

@@ -16,6 +16,7 @@ from typing import Any
 from meshon.core.errors import ConfigError, InputError
 from meshon.core.problem import RegionConfig
 from meshon.io.example import EXAMPLE_FILE, ExampleSpec, load_spec
+from meshon.rig.config import RigConfig
 from tasks import pipeline
 
 log = logging.getLogger("meshon.flows")
@@ -43,6 +44,7 @@ def check_config(cfg: dict[str, Any]) -> None:
     except ValueError as error:
         raise ConfigError(str(error)) from None
     RegionConfig(**cfg["region"])
+    RigConfig(**cfg["rig"])
     for stage in stages:
         stage.spec.make_config(cfg[stage.section])
     if "init" in cfg["pipeline"] and cfg["init"]["orientation"] == "vlm":

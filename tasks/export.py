@@ -3,6 +3,7 @@
 import hashlib
 import json
 import logging
+import time
 from pathlib import Path
 
 import numpy as np
@@ -79,10 +80,39 @@ def write_viewer(loaded, records: dict[str, dict], cached: dict[str, bool], over
     atomic_write(dst, lambda p: p.write_text(page, encoding="utf-8"))
 
 
+SCENE = "scene.glb"
+
+
+def is_rigid(final: dict) -> bool:
+    """Whether the final result is the input moved by its similarity (no Step 4, or Step 4 kept Step 3's shape)."""
+    return not final.get("vertices") or bool(final["metrics"].get("kept_start"))
+
+
+def write_scene_glb(base_mesh: str | Path, placements: list, rig: dict, dst: Path) -> dict:
+    """``scene.glb`` (:mod:`meshon.rig.assemble`); with a bound rig, the motion check over the base's animations."""
+    from meshon.rig.assemble import scene_document
+    from meshon.rig.config import RigConfig
+
+    cfg = RigConfig(**rig)
+    doc, layout = scene_document(base_mesh, placements, cfg.bind, cfg.max_influences)
+    doc.write(dst)
+    report: dict = {"bound": layout.bound}
+    if layout.bound and cfg.frames_per_animation > 0 and layout.base_animations:
+        from evaluation.rig_motion import rig_motion
+
+        tic = time.perf_counter()
+        report.update(rig_motion(doc, layout, [p.name for p in placements], cfg.frames_per_animation, cfg.near))
+        log.info("%s: %d frames of %d animations checked in %.1f s: %d intersecting, gap change <= %.2g", dst,
+                 report["frames"], len(report["animations"]), time.perf_counter() - tic, report["intersecting_frames"],
+                 report["gap_change_max"])
+    return report
+
+
 @task(name="export_outputs")
 def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bool], output_dir: str, seconds: float,
-                   preview: dict | None = None, store: str | None = None) -> dict:
-    """Write fitted_accessory.*, composition.ply, transform.json, metrics.json, stages/, preview.png and viewer.html."""
+                   preview: dict | None = None, store: str | None = None, rig: dict | None = None) -> dict:
+    """Write fitted_accessory.*, composition.ply, transform.json, metrics.json, stages/, preview.png, viewer.html
+    and, given ``rig`` (conf/rig), scene.glb."""
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     loaded = load_example(example["dir"])
@@ -108,6 +138,13 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
             "stages": {name: r["matrix"] for name, r in records.items()},
         },
     )
+    scene: dict | None = None
+    if rig is not None:
+        from meshon.rig.assemble import Placement
+
+        placement = Placement(acc.path.stem, acc.path, out / f"fitted_accessory{suffix}", np.asarray(final["matrix"]),
+                              is_rigid(final))
+        scene = write_scene_glb(loaded.base.path, [placement], rig, out / SCENE)
     metrics = {
         "overall": {
             **{k: final["metrics"][k] for k in POSE_METRICS},
@@ -118,20 +155,20 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
         },
         "stages": {name: _stage_summary(r, cached[name]) for name, r in records.items()},
     }
+    if scene is not None:
+        metrics["rig"] = scene
     write_json(out / "metrics.json", metrics)
     write_viewer(loaded, records, cached, metrics["overall"], out / VIEWER)
     return metrics
 
 
 @task(name="export_scene")
-def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, seconds: float) -> dict:
-    """A scene's ``scene.glb`` (the base and every fitted accessory, each with what its file carries; a rigid
-    fit is the accessory's own file placed by its similarity transform as the node's matrix) and
-    ``metrics.json``: each accessory's own result, and an independent exact check of every pair
-    (accessory-base and accessory-accessory)."""
-    import trimesh
-
+def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, seconds: float, rig: dict) -> dict:
+    """A scene's ``scene.glb`` (the base's file with every fitted accessory's file in it, :mod:`meshon.rig.assemble`)
+    and ``metrics.json``: each accessory's own result, an independent exact check of every pair
+    (accessory-base and accessory-accessory) and, on a rigged base, the motion check."""
     from evaluation.independent_check import ipc_intersects
+    from meshon.rig.assemble import Placement
 
     out = Path(output_dir)
     base = load_mesh(base_mesh)
@@ -145,16 +182,9 @@ def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, secon
             a, b = fitted[i], fitted[j]
             pairs.append({"a": accessories[i]["name"], "b": accessories[j]["name"],
                           "intersecting": bool(ipc_intersects(a.vertices, a.faces, b.vertices, b.faces))})
-    scene = trimesh.Scene()
-    scene.add_geometry(trimesh.load(base_mesh, force="mesh", process=False), node_name="base", geom_name="base")
-    for a in accessories:
-        if a["rigid"]:  # the accessory as its file has it, placed by the similarity as its node's matrix
-            mesh = trimesh.load(a["mesh"], force="mesh", process=False)
-            scene.add_geometry(mesh, node_name=a["name"], geom_name=a["name"], transform=np.asarray(a["matrix"]))
-        else:  # deformed: the fitted vertices, in base coordinates
-            mesh = trimesh.load(a["fitted"], force="mesh", process=False)
-            scene.add_geometry(mesh, node_name=a["name"], geom_name=a["name"])
-    atomic_write(out / "scene.glb", lambda p: p.write_bytes(scene.export(file_type="glb")))
+    placements = [Placement(a["name"], Path(a["mesh"]), Path(a["fitted"]), np.asarray(a["matrix"]), a["rigid"])
+                  for a in accessories]
+    scene = write_scene_glb(base_mesh, placements, rig, out / SCENE)
     metrics = {
         "overall": {"intersection_free": all(a["intersection_free"] for a in accessories)
                     and not any(p["intersecting"] for p in pairs),
@@ -162,6 +192,7 @@ def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, secon
                     "all_cached": all(a["all_cached"] for a in accessories)},
         "accessories": accessories,
         "pairs": pairs,  # independent check (ipctk's exact edge-triangle tests) on the written files
+        "rig": scene,
     }
     write_json(out / "metrics.json", metrics)
     return metrics

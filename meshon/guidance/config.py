@@ -8,18 +8,7 @@ accessory and the region that the cameras look at).
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from meshon.core.errors import require
-
-Switch = Literal["auto", "true", "false"]
-SWITCHES: dict[Any, Switch] = {"auto": "auto", True: "true", "true": "true", False: "false", "false": "false"}
-
-
-def switch(value: Any) -> Switch:
-    """``step4.sds.enabled`` as one of auto | true | false (YAML reads true/false as booleans)."""
-    key = value.lower() if isinstance(value, str) else value
-    require(isinstance(key, bool | str) and key in SWITCHES,
-            f"step4.sds.enabled must be auto, true or false, got {value!r}")
-    return SWITCHES[key]
+from meshon.core.errors import require, switch
 
 
 @dataclass(frozen=True)
@@ -54,7 +43,7 @@ class SDSConfig:
     seed: int  # views, timesteps and noise
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "enabled", switch(self.enabled))
+        object.__setattr__(self, "enabled", switch(self.enabled, "step4.sds.enabled"))
         require(bool(self.model), "step4.sds.model must name a hub id or a folder")
         require(self.weight >= 0, f"step4.sds.weight must be >= 0, got {self.weight}")
         require(self.trust_radius > 0, f"step4.sds.trust_radius must be positive, got {self.trust_radius}")

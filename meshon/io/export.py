@@ -2,11 +2,13 @@
 
 OBJ: only ``v`` (and ``vn``) lines are rewritten; UVs, materials, groups, smoothing groups,
 faces and vertex order stay byte-identical (its material library and textures are copied beside
-it, :mod:`meshon.io.assets`). Other formats: the file is re-exported through trimesh with the
-similarity transform applied (UVs/materials of glTF scenes are kept); a ``.gltf`` is written
-self-contained, its buffers and images embedded, so one file is the whole result. A deformed
-accessory (Step 4) is written the same way with new positions; its OBJ normals are recomputed
-from the deformed surface (each ``vn`` takes the normal of a vertex that uses it).
+it, :mod:`meshon.io.assets`). glTF/GLB: the input document is edited, not re-exported
+(:mod:`meshon.io.gltf_scene`): a rigid fit is a new root node whose matrix is the similarity, a
+deformed one new POSITION/NORMAL accessors; every node, material, texture, UV, skin, animation
+and extension stays and every input bufferView is byte-identical (a ``.gltf`` is written
+self-contained, its buffers and images embedded). Other formats are re-exported through trimesh.
+A deformed accessory's OBJ normals are recomputed from the deformed surface (each ``vn`` takes
+the normal of a vertex that uses it).
 """
 
 from pathlib import Path
@@ -17,14 +19,15 @@ import trimesh
 
 from meshon.core.mesh import TriangleMesh
 from meshon.io.atomic import atomic_write
+from meshon.io.gltf import read_document
+from meshon.io.gltf_scene import place, set_world_positions
+
+GLTF = (".glb", ".gltf")
+FIT_NODE = "meshon_fit"  # the root node a rigid fit adds above a glTF scene
 
 
 def _export(loaded: Any, dst: Path, suffix: str) -> Path:
-    """Write a trimesh mesh or scene to ``dst`` in the format of ``suffix``, atomically (a .gltf self-contained)."""
-    if suffix == ".gltf":
-        files = loaded.export(file_type="gltf", embed_buffers=True)  # {name: bytes}, one file when embedded
-        (data,) = files.values()
-        return atomic_write(dst, lambda p: p.write_bytes(data))
+    """Write a trimesh mesh to ``dst`` in the format of ``suffix``, atomically."""
     return atomic_write(dst, lambda p: loaded.export(str(p), file_type=suffix.lstrip(".")))
 
 
@@ -72,6 +75,10 @@ def write_fitted_accessory(accessory: TriangleMesh, matrix: np.ndarray, dst: str
         vertices = accessory.vertices @ linear.T + matrix[:3, 3]
         _rewrite_obj(src, dst, vertices, np.linalg.inv(linear).T)
         return dst
+    if src.suffix.lower() in GLTF:
+        doc = read_document(src)
+        place(doc, matrix, FIT_NODE)
+        return doc.write(dst)
     loaded = trimesh.load(str(src), process=False)
     loaded.apply_transform(matrix)
     return _export(loaded, dst, src.suffix.lower())
@@ -108,20 +115,12 @@ def write_deformed_accessory(accessory: TriangleMesh, vertices: np.ndarray, dst:
         normals = trimesh.Trimesh(vertices, accessory.faces, process=False).vertex_normals
         _rewrite_obj(src, dst, vertices, None, np.asarray(normals))
         return dst
+    if src.suffix.lower() in GLTF:
+        doc = read_document(src)
+        set_world_positions(doc, np.asarray(vertices, float))
+        return doc.write(dst)
     loaded = trimesh.load(str(src), process=False)
-    if isinstance(loaded, trimesh.Scene):
-        start = 0
-        for node in loaded.graph.nodes_geometry:  # the order Scene.to_geometry concatenates in
-            transform, name = loaded.graph[node]
-            geometry = loaded.geometry[name]
-            n = len(geometry.vertices)
-            part = vertices[start : start + n]
-            geometry.vertices = trimesh.transformations.transform_points(part, np.linalg.inv(transform))
-            start += n
-        if start != len(vertices):
-            raise ValueError(f"{src}: scene has {start} vertices over its nodes, {len(vertices)} positions given")
-    else:
-        loaded.vertices = vertices
+    loaded.vertices = vertices
     return _export(loaded, dst, src.suffix.lower())
 
 

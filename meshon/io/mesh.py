@@ -1,8 +1,10 @@
 """Loading triangle meshes with their file's vertex order intact.
 
 OBJ files are parsed here (positions in ``v`` order, polygons fan-triangulated in file
-order) because trimesh splits vertices at UV seams; every other format goes through
-``trimesh.load(process=False)`` so that vertices are never merged or reordered.
+order) because trimesh splits vertices at UV seams; glTF/GLB scenes by :mod:`meshon.io.gltf_scene`
+(their primitives node by node, depth first, in the rest pose a viewer shows, skinning included);
+every other format goes through ``trimesh.load(process=False)`` so that vertices are never merged
+or reordered.
 Face indices of a region file refer to the triangles produced by this loader.
 """
 
@@ -14,6 +16,7 @@ import trimesh
 
 from meshon.core.errors import InputError
 from meshon.core.mesh import TriangleMesh, face_areas
+from meshon.io.gltf_scene import load_triangles
 
 log = logging.getLogger(__name__)
 
@@ -60,6 +63,8 @@ def load_mesh(path: str | Path) -> TriangleMesh:
     try:
         if path.suffix.lower() == ".obj":
             vertices, faces = _parse_obj(path)
+        elif path.suffix.lower() in (".glb", ".gltf"):
+            vertices, faces = load_triangles(path)
         else:
             vertices, faces = _load_with_trimesh(path)
     except InputError:

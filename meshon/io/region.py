@@ -25,6 +25,7 @@ import numpy as np
 
 from meshon.core.errors import InputError
 from meshon.core.mesh import TriangleMesh
+from meshon.io.gltf_scene import face_labels, vertex_colors
 
 log = logging.getLogger(__name__)
 
@@ -152,35 +153,13 @@ def read_obj_labels(path: Path) -> FaceLabels:
     return FaceLabels(groups, materials, color_array)
 
 
-def read_gltf_labels(path: Path) -> FaceLabels:
-    """Node and mesh names ("groups") and material names of a glTF/GLB's triangles, in the loader's order.
-
-    The loader concatenates the scene's meshes node by node (trimesh's ``Scene.dump`` order); the
-    same walk labels each node's triangles with its node and mesh names and its material's name.
-    """
-    import trimesh
-
-    scene = trimesh.load(str(path), process=False)
-    if not isinstance(scene, trimesh.Scene):
-        scene = trimesh.Scene(scene)
-    groups: list[frozenset[str]] = []
-    materials: list[str | None] = []
-    for node in scene.graph.nodes_geometry:
-        _, geometry_name = scene.graph[node]
-        geometry = scene.geometry[geometry_name]
-        material = getattr(getattr(geometry, "visual", None), "material", None)
-        n = len(getattr(geometry, "faces", ()))
-        groups.extend([frozenset({str(node), str(geometry_name)})] * n)
-        materials.extend([getattr(material, "name", None)] * n)
-    return FaceLabels(groups, materials, None)
-
-
-def _trimesh_colors(path: Path, n_vertices: int) -> np.ndarray | None:
+def _file_colors(path: Path, n_vertices: int) -> np.ndarray | None:
+    """Per-vertex colors (V, 3) in 0..1 of a non-OBJ base: glTF ``COLOR_0``, or what trimesh reads (PLY)."""
+    if path.suffix.lower() in (".glb", ".gltf"):
+        return vertex_colors(path)
     import trimesh
 
     loaded = trimesh.load(str(path), process=False)
-    if isinstance(loaded, trimesh.Scene):
-        loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)
     visual = getattr(loaded, "visual", None)
     if visual is None or getattr(visual, "kind", None) != "vertex":
         return None
@@ -245,9 +224,9 @@ def select_region(spec: RegionSpec, base: TriangleMesh, where: str) -> np.ndarra
     if suffix == ".obj":
         labels = read_obj_labels(path)
     elif spec.kind in ("group", "material"):
-        labels = read_gltf_labels(path)
+        labels = FaceLabels(*face_labels(path), None)  # node and mesh names, material names (meshon.io.gltf_scene)
     else:
-        labels = FaceLabels([], [], _trimesh_colors(path, len(base.vertices)))
+        labels = FaceLabels([], [], _file_colors(path, len(base.vertices)))
     if spec.kind in ("group", "material") and len(labels.groups) != len(base.faces):
         raise InputError(f"{where}: {path}: {len(labels.groups)} named triangles but {len(base.faces)} loaded; "
                          f"use vertex_color, sphere or a face-index file")

@@ -12,11 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial import cKDTree
 
 from evaluation.independent_check import ipc_intersects, vertices_inside
 from flows.compose import SCENES, run_compose
 from meshon.core.errors import InputError
 from meshon.io.example import read_example_spec, read_scene_specs
+from meshon.io.gltf import read_document
 from meshon.io.mesh import load_mesh
 from tests.conftest import EXAMPLES, FAST, MESHES, compose_config
 
@@ -58,15 +60,16 @@ def test_a_beanie_and_glasses_on_one_head_then_earrings_appended(tmp_path):
     assert not any(p["intersecting"] for p in metrics["pairs"])
     beanie = json.loads((out / "accessories" / names[0] / "metrics.json").read_text())
     assert beanie["stages"]["step4_elastic"]["young"] == 1000.0  # wool: Step 4 deforms it
-    scene = trimesh.load(out / "scene.glb")
-    assert sorted(scene.geometry) == sorted(["base", *names])
-    placed = scene.dump(concatenate=False)  # each geometry moved by its node's matrix
+    scene = read_document(out / "scene.glb")  # the head's file with each accessory's file in it
+    loaded = load_mesh(out / "scene.glb")
+    assert len(loaded.faces) == len(head.faces) + sum(len(a.faces) for a in fitted)
+    tree = cKDTree(loaded.vertices)
     for name, acc, entry in zip(names, fitted, metrics["accessories"], strict=True):
-        node, _ = scene.graph[name]
         matrix = json.loads((out / "accessories" / name / "transform.json").read_text())["matrix"]
-        assert np.allclose(node, matrix if entry["rigid"] else np.eye(4), atol=1e-6)
-        mesh = next(m for m in placed if m.metadata.get("name") == name or m.metadata.get("node") == name)
-        assert np.allclose(np.sort(mesh.vertices, axis=0), np.sort(acc.vertices, axis=0), atol=1e-4)
+        if entry["rigid"]:  # placed by its similarity as a node's matrix
+            node = next(n for n in scene.json["nodes"] if n.get("name") == name)
+            assert np.allclose(np.asarray(node["matrix"]).reshape(4, 4).T, matrix)
+        assert tree.query(acc.vertices)[0].max() < 1e-5 * head.bbox_diagonal  # every fitted vertex is in the scene
 
     (folder / "example.yaml").write_text((folder / "example.yaml").read_text() + EARRINGS)
     three = run_compose(folder, cfg, tmp_path / "three")
@@ -105,8 +108,13 @@ def test_a_rigid_fit_is_the_accessory_file_placed_by_its_node_matrix(tmp_path):
         tmp_path / "fitted.obj")
     entry = {"name": "0_ring", "mesh": str(source / "accessory.obj"), "fitted": str(tmp_path / "fitted.obj"),
              "matrix": matrix.tolist(), "rigid": True, "intersection_free": True, "all_cached": True}
-    metrics = export_scene.fn(str(source / "base.obj"), [entry], str(tmp_path), 1.0)
-    scene = trimesh.load(tmp_path / "scene.glb")
-    node, _ = scene.graph["0_ring"]
-    assert np.allclose(node, matrix) and np.allclose(scene.geometry["0_ring"].vertices, ring.vertices, atol=1e-6)
+    metrics = export_scene.fn(str(source / "base.obj"), [entry], str(tmp_path), 1.0, compose_config()["rig"])
+    scene = read_document(tmp_path / "scene.glb")
+    node = next(n for n in scene.json["nodes"] if n.get("name") == "0_ring")
+    assert np.allclose(np.asarray(node["matrix"]).reshape(4, 4).T, matrix)
+    (child,) = node["children"]  # the ring as its file has it
+    mesh = scene.json["meshes"][scene.json["nodes"][child]["mesh"]]
+    stored = scene.read_accessor(mesh["primitives"][0]["attributes"]["POSITION"])
+    assert np.allclose(np.sort(stored, axis=0), np.sort(ring.vertices, axis=0), atol=1e-6)
+    assert not metrics["rig"]["bound"]  # an OBJ base has no skeleton
     assert [p["a"] for p in metrics["pairs"]] == ["base"]

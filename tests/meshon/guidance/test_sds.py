@@ -8,7 +8,7 @@ import pytest
 import torch
 import trimesh
 
-from meshon.core.errors import ConfigError
+from meshon.core.errors import ConfigError, switch
 from meshon.core.pose import Pose
 from meshon.core.stage import StageStart
 from meshon.deform.config import Step4Config
@@ -16,7 +16,7 @@ from meshon.deform.elastic import elastic_deform
 from meshon.deform.poisson import PoissonSystem, poisson_solve
 from meshon.geometry.normalize import deformed_problem
 from meshon.geometry.self_intersection import WeldedMesh
-from meshon.guidance.config import SDSConfig, switch
+from meshon.guidance.config import SDSConfig
 from meshon.guidance.prior import DiffusionPrior
 from meshon.guidance.sds import SDSGuidance, make_guidance
 from meshon.guidance.weights import ModelUnavailable, fingerprint, locate
@@ -42,9 +42,9 @@ def ring():
 
 
 def test_the_switch_reads_yaml_booleans_and_strings_and_nothing_else():
-    assert [switch(v) for v in (True, False, "auto", "TRUE", "false")] == ["true", "false", "auto", "true", "false"]
+    assert [switch(v, "step4.sds.enabled") for v in (True, False, "auto", "TRUE", "false")] == ["true", "false", "auto", "true", "false"]
     with pytest.raises(ConfigError, match="auto, true or false"):
-        switch("sometimes")
+        switch("sometimes", "step4.sds.enabled")
 
 
 def test_a_prompt_template_with_unknown_fields_is_a_config_error(cfg, tiny_sd):
