@@ -94,7 +94,8 @@ def write_scene_glb(base_mesh: str | Path, placements: list, rig: dict, dst: Pat
     from meshon.rig.config import RigConfig
 
     cfg = RigConfig(**rig)
-    doc, layout = scene_document(base_mesh, placements, cfg.bind, cfg.max_influences)
+    doc, layout = scene_document(base_mesh, placements, cfg.bind, cfg.max_influences,
+                                 cfg.near if cfg.rigid_follow else None)
     doc.write(dst)
     report: dict = {"bound": layout.bound}
     if layout.bound and cfg.frames_per_animation > 0 and layout.base_animations:

@@ -65,9 +65,11 @@ def _shifted(found: list[Instance], offsets: dict[str, int]) -> list[Instance]:
                      i.face_start, i.face_count) for i in found]
 
 
-def scene_document(base: str | Path, placements: list[Placement], bind_to_rig: str, max_influences: int
-                   ) -> tuple[Document, Layout]:
-    """The scene document and its layout; ``bind_to_rig`` is ``auto`` (when the base is rigged), ``true`` or ``false``."""
+def scene_document(base: str | Path, placements: list[Placement], bind_to_rig: str, max_influences: int,
+                   rigid_within: float | None = None) -> tuple[Document, Layout]:
+    """The scene document and its layout; ``bind_to_rig`` is ``auto`` (when the base is rigged), ``true`` or ``false``;
+    with ``rigid_within`` (a fraction of the base's rest diagonal) a rigid placement follows one blend of the nodes
+    under its vertices that close to the base (:func:`meshon.rig.skin_transfer.transfer`)."""
     base_doc = as_document(base)
     parts = []
     for p in placements:
@@ -91,10 +93,12 @@ def scene_document(base: str | Path, placements: list[Placement], bind_to_rig: s
     base_vertices = posed_vertices(merged, base_found, rest)
     base_faces = faces_of(merged, base_found)
     base_influences = vertex_influences(merged, base_found)
+    diagonal = float(np.linalg.norm(np.ptp(base_vertices, axis=0)))
     accessory_nodes = []
     for p, found in zip(placements, groups, strict=True):
         points = posed_vertices(merged, found, rest)
-        influences = transfer(base_vertices, base_faces, base_influences, points, max_influences)
+        whole = rigid_within * diagonal if p.rigid and rigid_within is not None else None
+        influences = transfer(base_vertices, base_faces, base_influences, points, max_influences, whole)
         accessory_nodes.append(bind(merged, found, influences, p.name))
     return merged, Layout(len(base_doc.json.get("nodes", [])), accessory_nodes, True,
                           len(base_doc.json.get("animations", [])))

@@ -14,6 +14,8 @@ class RigConfig:
     max_influences: int  # nodes per accessory vertex (1..4: one JOINTS_0/WEIGHTS_0 set)
     frames_per_animation: int  # poses checked per animation of the base, evenly over its duration (0: no check)
     near: float  # accessory vertices within this distance of the base at rest are watched; base diagonals
+    rigid_follow: bool  # a rigid fit follows one blend of the nodes under its vertices within `near` (never bends);
+    #                     false: per vertex, like a deformed (soft) one
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bind", switch(self.bind, "rig.bind"))

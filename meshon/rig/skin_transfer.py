@@ -4,7 +4,9 @@ Every base vertex moves with some nodes: a skinned primitive's joints with its w
 other primitive with its own node (weight 1; RobotExpressive's head is such a mesh, parented to
 a bone). Each accessory vertex takes the influences of the closest point of the base surface
 (the three corners' influences blended by its barycentric weights), keeps the ``max_influences``
-largest and renormalises them. The accessory is then written as a skinned mesh over those nodes,
+largest and renormalises them. A rigid accessory (glasses, a helmet, a ring) can instead take one
+set for all its vertices, the blend over the vertices that touch the base, so it moves by one
+transform and never bends (``rig.rigid_follow``). The accessory is then written as a skinned mesh over those nodes,
 with inverse bind matrices equal to the inverses of their rest world transforms, so at rest it
 is exactly where it was fitted and in any pose it moves as the base surface under it does.
 """
@@ -47,33 +49,47 @@ def vertex_influences(doc: Document, found: list[Instance]) -> Influences:
     return Influences(nodes.astype(np.int64), weights / np.maximum(weights.sum(axis=1, keepdims=True), 1e-30))
 
 
+def _strongest(nodes: np.ndarray, weights: np.ndarray, max_influences: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``max_influences`` largest total weights (4,) of candidate ``nodes`` (M,) and ``weights`` (M,), summed per node,
+    renormalised; unused slots repeat the first node at weight 0."""
+    ids, inverse = np.unique(nodes, return_inverse=True)
+    total = np.bincount(inverse, weights=weights)
+    keep = np.argsort(-total, kind="stable")[:max_influences]
+    keep = keep[total[keep] > 0] if total[keep[0]] > 0 else keep[:1]
+    out_nodes, out_weights = np.full(PER_SET, ids[keep[0]], np.int64), np.zeros(PER_SET)
+    out_nodes[:len(keep)], out_weights[:len(keep)] = ids[keep], total[keep]
+    if out_weights.sum() <= 0:  # a vertex always has a weight (glTF requires a sum of 1)
+        out_weights[0] = 1.0
+    return out_nodes, out_weights / out_weights.sum()
+
+
 def transfer(base_vertices: np.ndarray, base_faces: np.ndarray, base: Influences, points: np.ndarray,
-             max_influences: int) -> Influences:
+             max_influences: int, whole_within: float | None = None) -> Influences:
     """Influences (N, 4) of ``points`` (N, 3) from the closest points of the base surface (at most
-    ``max_influences`` <= 4 of them nonzero)."""
+    ``max_influences`` <= 4 of them nonzero). With ``whole_within`` (a distance, base file units), every
+    point gets one set: the blend of the points within that distance of the base (all when none is), so
+    the accessory moves by one transform and never bends."""
     if not 1 <= max_influences <= PER_SET:
         raise ValueError(f"max_influences must be 1..{PER_SET} (one JOINTS_0/WEIGHTS_0 set), got {max_influences}")
-    face, bary = TriangleBVH(base_vertices, base_faces).closest(points)  # (N,), (N, 3)
+    bvh = TriangleBVH(base_vertices, base_faces)
+    face, bary = bvh.closest(points)  # (N,), (N, 3)
     corners = base_faces[face]  # (N, 3)
     nodes = base.nodes[corners].reshape(len(points), -1)  # (N, 3K) candidate nodes
     weights = (bary[:, :, None] * base.weights[corners]).reshape(len(points), -1)  # (N, 3K)
-    out_nodes = np.zeros((len(points), PER_SET), np.int64)
-    out_weights = np.zeros((len(points), PER_SET))
-    for n in range(len(points)):  # sum the weights of repeated nodes, keep the largest
-        ids, inverse = np.unique(nodes[n], return_inverse=True)
-        total = np.bincount(inverse, weights=weights[n])
-        keep = np.argsort(-total, kind="stable")[:max_influences]
-        out_nodes[n, :len(keep)] = ids[keep]
-        out_weights[n, :len(keep)] = total[keep]
-        out_nodes[n, len(keep):] = ids[keep[0]]
-    return Influences(out_nodes, out_weights / np.maximum(out_weights.sum(axis=1, keepdims=True), 1e-30))
+    if whole_within is not None:
+        gap = np.linalg.norm(points - np.einsum("nk,nkd->nd", bary, base_vertices[corners]), axis=1)  # (N,)
+        near = gap <= whole_within if (gap <= whole_within).any() else np.ones(len(points), bool)
+        one = _strongest(nodes[near].ravel(), weights[near].ravel(), max_influences)
+        return Influences(np.tile(one[0], (len(points), 1)), np.tile(one[1], (len(points), 1)))
+    rows = [_strongest(nodes[n], weights[n], max_influences) for n in range(len(points))]
+    return Influences(np.stack([r[0] for r in rows]), np.stack([r[1] for r in rows]))
 
 
 def bind(doc: Document, found: list[Instance], influences: Influences, name: str) -> list[int]:
     """Rewrite the instances ``found`` (the accessory's, in ``doc``) as meshes skinned by ``influences`` (rows in
     loading order); the new nodes, added as scene roots (the old nodes keep their children, not their meshes)."""
     rest = world_matrices(doc)
-    joints = [int(j) for j in np.unique(influences.nodes[influences.weights > 0])]
+    joints = [int(j) for j in np.unique(influences.nodes)]
     slot = {j: k for k, j in enumerate(joints)}
     binds = np.stack([np.linalg.inv(rest[j]).T for j in joints])  # column-major MAT4s
     skins = doc.items("skins")

@@ -77,10 +77,41 @@ def test_a_bound_hat_follows_every_animation_and_an_unbound_one_does_not(tmp_pat
 
 
 def test_rig_settings_are_checked():
-    assert RigConfig(bind=True, max_influences=4, frames_per_animation=8, near=0.05).bind == "true"
+    fine = {"max_influences": 4, "frames_per_animation": 8, "near": 0.05, "rigid_follow": True}
+    assert RigConfig(bind=True, **fine).bind == "true"
     with pytest.raises(ConfigError, match="rig.max_influences must be 1..4"):
-        RigConfig(bind="auto", max_influences=5, frames_per_animation=8, near=0.05)
+        RigConfig(bind="auto", **{**fine, "max_influences": 5})
     with pytest.raises(ConfigError, match="rig.bind must be auto, true or false"):
-        RigConfig(bind="maybe", max_influences=4, frames_per_animation=8, near=0.05)
+        RigConfig(bind="maybe", **fine)
     with pytest.raises(ValueError, match="no skin or animation"):
         scene_document(HAT.parent / "base_head_hubs.obj", [], "true", 4)
+
+
+FOX = MESHES / "base_animal_fox.glb"
+
+
+def test_a_hat_bound_to_a_skinned_fox_follows_it_as_one_piece(tmp_path):
+    """The fox is one skinned mesh (24 joints, blended weights, unused slots naming joints at weight 0). Its
+    ears move on their own: a wide brim bound vertex by vertex takes their weights, bends with them and
+    crosses the fox while it runs; bound as one piece (rig.rigid_follow) it stays clear in every frame."""
+    fox, hat = load_mesh(FOX), load_mesh(HAT).vertices
+    top = fox.vertices[np.linalg.norm(fox.vertices[:, [0, 2]] - [0.0, 45.0], axis=1) < 6.0][:, 1].max()
+    scale = 14.0 / np.ptp(hat[:, 0])  # the brim reaches over the ears
+    m = np.eye(4)
+    m[:3, :3] *= scale
+    m[:3, 3] = np.array([0.0, top + 0.5, 45.0]) - scale * np.array([hat[:, 0].mean(), hat[:, 1].min(), hat[:, 2].mean()])
+    placement = Placement("hat", HAT, Path("unused"), m, rigid=True)
+    doc, layout = scene_document(FOX, [placement], "auto", 4, rigid_within=0.05)
+    doc.write(tmp_path / "scene.glb")
+    written = read_document(tmp_path / "scene.glb")
+    report = rig_motion(written, layout, ["hat"], frames=6, near=0.05)
+    assert set(report["animations"]) == {"Survey", "Walk", "Run"}
+    assert report["intersecting_frames"] == 0 and report["gap_change_max"] < 0.01
+    (node,) = layout.accessory_nodes[0]
+    attributes = written.json["meshes"][written.json["nodes"][node]["mesh"]]["primitives"][0]["attributes"]
+    weights = written.read_accessor(attributes["WEIGHTS_0"])
+    assert np.allclose(weights, weights[0]) and np.allclose(weights.sum(axis=1), 1.0)  # one blend for the whole hat
+    per_vertex, layout = scene_document(FOX, [placement], "auto", 4)
+    assert rig_motion(per_vertex, layout, ["hat"], frames=6, near=0.05)["intersecting_frames"] > 0
+    unbound, layout = scene_document(FOX, [placement], "false", 4)
+    assert rig_motion(unbound, layout, ["hat"], frames=6, near=0.05)["gap_change_max"] > 0.03
