@@ -12,7 +12,8 @@ l = 0.5 region units, then ``backward()`` to the pose parameters. Methods:
 * ``brute``        (a): the closest point on every triangle for every query, one batched torch computation;
 * ``bvh``          (b): the paper's tensorized median-split BVH (leaf_size 1000) in eager torch;
 * ``bvh_compiled`` (b'): (b) with its dense leaf kernel through ``torch.compile`` (not run by default);
-* ``ours``         (c): ``meshon.rigid.objective.RigidDistances`` (Embree closest points + torch).
+* ``ours``         (c): ``meshon.rigid.objective.RigidDistances`` (Embree closest points + torch);
+* ``warp_cpu``, ``warp_cuda``: (c) with ``bvh.backend=warp`` on Warp's CPU or CUDA device (not run by default).
 
 All share the differentiable part (see ``benchmarks/distance_baselines.py``); their loss values
 and gradients are checked against (c) (exit status 1 when they disagree). Each (method, size)
@@ -43,7 +44,7 @@ from benchmarks.common import REPO, load_config
 from benchmarks.distance_baselines import BaselineDistances
 from meshon.core.frames import Frames
 from meshon.core.mesh import TriangleMesh
-from meshon.core.problem import RegionConfig
+from meshon.core.problem import EMBREE, BVHConfig, RegionConfig
 from meshon.geometry.bvh import TriangleBVH
 from meshon.geometry.normalize import build_problem
 from meshon.io.mesh import load_mesh
@@ -53,7 +54,9 @@ from meshon.rigid.parameters import PoseParameters
 
 BODY = REPO / "data" / "meshes" / "base_body_makehuman.obj"
 METHODS = {"brute": "(a) brute force, torch", "bvh": "(b) tensorized BVH, torch",
-           "bvh_compiled": "(b') BVH, torch.compile'd leaves", "ours": "(c) ours"}
+           "bvh_compiled": "(b') BVH, torch.compile'd leaves", "ours": "(c) ours",
+           "warp_cpu": "(c) ours on Warp's BVH, CPU", "warp_cuda": "(c) ours on Warp's BVH, CUDA"}
+WARP = {"warp_cpu": "cpu", "warp_cuda": "cuda"}  # methods: (c) with bvh.backend=warp on this device
 THRESHOLD = 0.5  # l, region units
 LEAF_SIZE = 1000
 REGION_FRACTION = 0.05  # of the base's faces, nearest to the landmark
@@ -190,9 +193,10 @@ def make_distances(method: str, data: dict) -> tuple[Distances, PoseParameters, 
     """The distance object of ``method``, the pose parameters placing the accessory as in ``data``, and sizes."""
     base, acc, region = (TriangleMesh(data["vertices"], data["faces"]), TriangleMesh(data["acc_vertices"], data["acc_faces"]),
                          data["region"])
-    if method == "ours":
+    if method == "ours" or method in WARP:
         paper_region = load_config(["region.points_per_accessory_vertex=0"])["region"]  # the paper's L_p: vertices only
-        problem = build_problem(base, acc, region, RegionConfig(**paper_region))
+        bvh = BVHConfig("warp", WARP[method], 0) if method in WARP else EMBREE
+        problem = build_problem(base, acc, region, RegionConfig(**paper_region), bvh=bvh)
         distances = RigidDistances.build(problem, None, 0, THRESHOLD)
         frames, n_region = problem.frames, len(problem.region_vertex_ids)
     else:  # the normalization of build_problem, without its BVHs
@@ -404,7 +408,7 @@ def machine_info() -> dict:
 
 
 STYLES = {"brute": ("tab:red", "o-"), "bvh": ("tab:blue", "s-"), "bvh_compiled": ("tab:blue", "s--"),
-          "ours": ("tab:green", "^-")}
+          "ours": ("tab:green", "^-"), "warp_cpu": ("tab:purple", "v-"), "warp_cuda": ("tab:purple", "v--")}
 
 
 def plot(results: list[dict], path: Path) -> None:

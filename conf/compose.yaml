@@ -9,6 +9,7 @@ defaults:
   - step3: default
   - step4: default
   - preview: default      # preview.png of the output (conf/preview)
+  - bvh: default          # which BVH answers the closest-point queries: embree (CPU) | warp (CPU/CUDA) (conf/bvh)
   - rig: default          # scene.glb on a rigged glTF base: accessories bound to its skeleton (conf/rig)
   - vlm: gemini          # which VLM answers init.orientation=vlm (conf/vlm: gemini | openai | replay)
   - _self_

@@ -162,7 +162,7 @@ def _examples(example_dirs: list[str], cfg: dict) -> dict[str, dict]:
         name, k = Path(folder).name, 1
         while name in examples:  # the same folder name twice: hat, hat_1, hat_2, ...
             name, k = f"{Path(folder).name}_{k}", k + 1
-        examples[name] = {"spec": spec, "example": example_entry(spec, cfg["region"])}
+        examples[name] = {"spec": spec, "example": example_entry(spec, cfg)}
     return examples
 
 

@@ -81,7 +81,7 @@ def compose(example_dir: str, cfg: dict, output_dir: str) -> dict:
     store = str(Path(cfg["store_dir"]).resolve())
     if is_scene(example_dir):
         return compose_scene(read_scene_specs(example_dir), cfg, Path(output_dir), store, tic)
-    example = example_entry(read_example_spec(example_dir), cfg["region"])
+    example = example_entry(read_example_spec(example_dir), cfg)
     records, cached = fit(example, cfg, store)
     return export_outputs(example, records, cached, output_dir, time.perf_counter() - tic, cfg["preview"], store,
                           cfg["rig"])
@@ -97,7 +97,7 @@ def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, ti
     for k, spec in enumerate(specs):
         name = f"{k}_{spec.accessory_mesh.stem}"
         folder = derived_example(spec, previous, Path(store) / "scenes")
-        example = example_entry(read_example_spec(folder), cfg["region"])
+        example = example_entry(read_example_spec(folder), cfg)
         started = time.perf_counter()
         records, cached = fit(example, cfg, store)
         metrics = export_outputs(example, records, cached, str(out / "accessories" / name),

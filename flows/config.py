@@ -35,6 +35,7 @@ GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {  # group -> ("module:Class", 
     "vlm": ("meshon.vlm.config:VLMConfig", ()),
     "preview": ("meshon.render.config:RenderConfig", ()),
     "rig": ("meshon.rig.config:RigConfig", ()),
+    "bvh": ("meshon.core.problem:BVHConfig", ()),
 }
 
 

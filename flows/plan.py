@@ -28,9 +28,10 @@ class PlannedStage:
         return self.task.section, json.dumps(self.cfg, sort_keys=True), self.on_intersecting_start
 
 
-def example_entry(spec: ExampleSpec, region: dict[str, Any]) -> dict[str, Any]:
-    """What the stage tasks get of an example: its folder, the content hash of its files and the region settings."""
-    return {"dir": str(spec.root), "fingerprint": spec.fingerprint(), "region": region}
+def example_entry(spec: ExampleSpec, cfg: dict[str, Any]) -> dict[str, Any]:
+    """What the stage tasks get of an example: its folder, the content hash of its files, the region settings and
+    the BVH backend (``cfg["region"]``, ``cfg["bvh"]``)."""
+    return {"dir": str(spec.root), "fingerprint": spec.fingerprint(), "region": cfg["region"], "bvh": cfg["bvh"]}
 
 
 def compose_plan(cfg: dict[str, Any]) -> list[PlannedStage]:

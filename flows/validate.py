@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from meshon.core.errors import ConfigError, InputError
-from meshon.core.problem import RegionConfig
+from meshon.core.problem import BVHConfig, RegionConfig
 from meshon.io.example import EXAMPLE_FILE, ExampleSpec, load_spec
 from meshon.rig.config import RigConfig
 from tasks import pipeline
@@ -45,6 +45,7 @@ def check_config(cfg: dict[str, Any]) -> None:
         raise ConfigError(str(error)) from None
     RegionConfig(**cfg["region"])
     RigConfig(**cfg["rig"])
+    check_bvh(BVHConfig(**cfg["bvh"]))
     for stage in stages:
         stage.spec.make_config(cfg[stage.section])
     if "init" in cfg["pipeline"] and cfg["init"]["orientation"] == "vlm":
@@ -56,6 +57,20 @@ def check_config(cfg: dict[str, Any]) -> None:
 
         for method in (m for m in cfg.get("methods", []) if m.startswith(("best_", "ransac_"))):
             BaselineConfig(**cfg["baseline"], method=method)
+
+
+def check_bvh(bvh: "BVHConfig") -> None:
+    """``bvh.backend=warp`` needs warp-lang, and ``bvh.device=cuda`` a GPU that Warp sees (checked before Init)."""
+    if bvh.backend != "warp":
+        return
+    try:
+        from meshon.geometry.warp_bvh import warp_device
+    except ImportError:
+        raise ConfigError("bvh.backend=warp needs warp-lang: pip install 'meshon[gpu]' (or bvh.backend=embree)") from None
+    try:
+        warp_device(bvh.device)
+    except RuntimeError as error:
+        raise ConfigError(f"bvh.device={bvh.device}: {error}") from None
 
 
 def check_vlm(section: dict[str, Any]) -> None:

@@ -70,20 +70,25 @@ def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
 
 
 @functools.lru_cache(maxsize=2)
-def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], ...]) -> tuple[Any, Any]:
-    from meshon.core.problem import RegionConfig
+def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], ...],
+             bvh: tuple[tuple[str, Any], ...]) -> tuple[Any, Any]:
+    from meshon.core.problem import BVHConfig, RegionConfig
     from meshon.geometry.normalize import build_problem
 
     example = load_example(example_dir)
+    config = BVHConfig(**dict(bvh))
     problem = build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**dict(region)),
                             material=example.spec.material,
-                            texts=(example.spec.accessory_text or "", example.spec.base_text or ""))
+                            texts=(example.spec.accessory_text or "", example.spec.base_text or ""), bvh=config)
+    if config.backend != "embree":
+        log.info("BVH queries on %s (device %s)", config.backend, getattr(problem.base_bvh, "device", config.device))
     return problem, example
 
 
 def load_problem(example: dict) -> tuple[Any, Any]:
     """The normalized problem of an example and the loaded example (built once per process and example content)."""
-    return _problem(example["dir"], example["fingerprint"], tuple(sorted(example["region"].items())))
+    return _problem(example["dir"], example["fingerprint"], tuple(sorted(example["region"].items())),
+                    tuple(sorted(example.get("bvh", {"backend": "embree", "device": "auto", "threads": 0}).items())))
 
 
 def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,

@@ -14,7 +14,7 @@ from hydra import compose, initialize_config_dir
 
 from flows.config import register_configs, to_plain
 from meshon.core.mesh import TriangleMesh
-from meshon.core.problem import CompositionProblem, RegionConfig
+from meshon.core.problem import EMBREE, BVHConfig, CompositionProblem, RegionConfig
 
 if os.environ.get("PYTEST_XDIST_WORKER"):  # `make test` runs two workers on two cores: one torch thread each
     import torch
@@ -97,13 +97,13 @@ def problem_of(base: trimesh.Trimesh, accessory: trimesh.Trimesh, region: np.nda
                          material=material)
 
 
-def example_problem(name: str, cfg: dict[str, Any]) -> CompositionProblem:
+def example_problem(name: str, cfg: dict[str, Any], bvh: BVHConfig = EMBREE) -> CompositionProblem:
     from meshon.geometry.normalize import build_problem
     from meshon.io.example import load_example
 
     example = load_example(EXAMPLES / name)
     return build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**cfg["region"]),
-                         material=example.spec.material)
+                         material=example.spec.material, bvh=bvh)
 
 
 @pytest.fixture(scope="session")

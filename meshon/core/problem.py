@@ -7,7 +7,7 @@ BVH library answers its queries.
 """
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -32,6 +32,27 @@ class RegionConfig:
                 f"region.points_per_accessory_vertex must be >= 0, got {self.points_per_accessory_vertex}")
         require(self.max_samples is None or self.max_samples >= 0,
                 f"region.max_samples must be >= 0 or null, got {self.max_samples}")
+
+
+BVH_DEVICES = ("auto", "cpu", "cuda")
+
+
+@dataclass(frozen=True)
+class BVHConfig:
+    """Which BVH answers the triangle queries (``conf/bvh``; :mod:`meshon.geometry.backend`)."""
+
+    backend: Literal["embree", "warp"]  # embree: Open3D's RaycastingScene (CPU) | warp: wp.Mesh (the `gpu` extra)
+    device: str  # warp's device: auto (cuda when there is a GPU, else cpu) | cpu | cuda | cuda:<n>
+    threads: int  # Embree query threads (0: all cores); Warp's CPU kernels are serial
+
+    def __post_init__(self) -> None:
+        require(self.backend in ("embree", "warp"), f"bvh.backend must be embree or warp, got {self.backend!r}")
+        require(self.device in BVH_DEVICES or self.device.startswith("cuda:"),
+                f"bvh.device must be auto, cpu, cuda or cuda:<n>, got {self.device!r}")
+        require(self.threads >= 0, f"bvh.threads must be >= 0, got {self.threads}")
+
+
+EMBREE = BVHConfig("embree", "auto", 0)
 
 
 class TriangleQueries(Protocol):
@@ -86,6 +107,7 @@ class CompositionProblem:
     accessory_text: str = ""  # example.yaml's accessory.text (the VLM agents' TARGET label)
     base_text: str = ""  # example.yaml's base.text (their BASE label)
     accessory_rest: np.ndarray | None = None  # (Va, 3) the input accessory when accessory_vertices is a deformed copy
+    bvh: BVHConfig = EMBREE  # the backend of base_bvh, region_bvh, accessory_bvh and of every BVH built from them
 
     @property
     def region_vertices(self) -> np.ndarray:

@@ -90,7 +90,7 @@ def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def region_gap(problem: CompositionProblem, x: np.ndarray, faces: np.ndarray) -> float:
     """Median distance of the region's vertices to the accessory shape x (V, 3), region units."""
-    return float(np.median(DeformedAccessory(x, faces).distance(problem.region_vertices)))
+    return float(np.median(DeformedAccessory(x, faces, problem.bvh).distance(problem.region_vertices)))
 
 
 class ElasticObjective:
@@ -98,7 +98,7 @@ class ElasticObjective:
 
     def __init__(self, problem: CompositionProblem, rest: WeldedMesh, material: Material, cfg: Step4Config,
                  guidance: Guidance | None) -> None:
-        self.cfg, self.material = cfg, material
+        self.cfg, self.material, self.bvh = cfg, material, problem.bvh
         self.guidance = guidance if guidance is not None and cfg.sds.weight > 0 else None
         self.sds_model: tuple[torch.Tensor, float, torch.Tensor] | None = None  # (x_k (V, 3), L_SDS(x_k), g_k (V, 3))
         self.stiffness = cfg.barrier_weight  # kappa of the base barrier (the settle phase lowers it)
@@ -122,14 +122,14 @@ class ElasticObjective:
 
     def track(self, x: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """Nearest accessory face (Nr,) and barycentric weights (Nr, 3) of every region point, at shape x."""
-        face, bary = DeformedAccessory(x, self.faces).closest(self.region_points_np)
+        face, bary = DeformedAccessory(x, self.faces, self.bvh).closest(self.region_points_np)
         return torch.as_tensor(face), torch.as_tensor(bary)
 
     def terms(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         cfg, area = self.cfg, self.area
         acc_sq = self.region.squared_distances(x, cfg.proximity_threshold)  # (V,)
         region_sq = squared_to_surface(self.region_points, x, self.faces_t, *self.pairs)  # (Nr,)
-        surface = DeformedAccessory(x.detach().numpy(), self.faces)
+        surface = DeformedAccessory(x.detach().numpy(), self.faces, self.bvh)
         terms = {
             "proximity": proximity_loss(acc_sq, region_sq, cfg.proximity_threshold, self.acc_weights,
                                         self.region_weights),
@@ -254,7 +254,7 @@ class ElasticRun:
     def checks(self) -> list[PathCheck]:
         if not self.cfg.ccd:  # the ablation of the path guarantee: end shapes are tested for crossings only
             return []
-        surface = DeformedAccessory(self.x, self.weld.faces)
+        surface = DeformedAccessory(self.x, self.weld.faces, self.problem.bvh)
         separation = self.objective.barrier.min_distance(self.x, surface)  # h if no contact closer than h
         checks: list[PathCheck] = [BaseContactPath(self.ccd, self.weld.faces, surface, separation)]
         if self.objective.self_contact is not None:

@@ -11,8 +11,8 @@ from typing import Protocol
 import numpy as np
 
 from meshon.core.pose import Pose
-from meshon.core.problem import CompositionProblem, TriangleQueries
-from meshon.geometry.bvh import TriangleBVH
+from meshon.core.problem import EMBREE, BVHConfig, CompositionProblem, TriangleQueries
+from meshon.geometry.backend import make_bvh
 
 
 class AccessorySurface(Protocol):
@@ -43,14 +43,14 @@ class PosedAccessory:
 class DeformedAccessory:
     """The accessory at arbitrary vertex positions (V, 3), base frame; its BVH is built on first use."""
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray, threads: int = 0) -> None:
-        self.vertices, self.faces, self.threads = vertices, faces, threads
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, bvh: BVHConfig = EMBREE) -> None:
+        self.vertices, self.faces, self.config = vertices, faces, bvh
         self._bvh: TriangleQueries | None = None
 
     @property
     def bvh(self) -> TriangleQueries:
         if self._bvh is None:
-            self._bvh = TriangleBVH(self.vertices, self.faces, self.threads)
+            self._bvh = make_bvh(self.vertices, self.faces, self.config)
         return self._bvh
 
     def distance(self, points: np.ndarray) -> np.ndarray:

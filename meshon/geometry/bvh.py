@@ -1,7 +1,8 @@
 """A static triangle BVH (Embree, through Open3D's RaycastingScene) for closest-point and segment queries.
 
-The search is non-differentiable: it returns, for each query, the nearest triangle and the
-barycentric weights of the nearest point. Differentiable distances are then formed in torch
+The search is non-differentiable: it returns, for each query, the nearest triangle (found in
+float32) and the barycentric weights of the nearest point on it (recomputed exactly in float64,
+:mod:`meshon.geometry.closest`). Differentiable distances are then formed in torch
 from these fixed pairs (see :mod:`meshon.losses.proximity`); by Danskin's theorem this gives
 the exact gradient of the point-to-mesh distance.
 """
@@ -10,6 +11,8 @@ from typing import Any
 
 import numpy as np
 import open3d as o3d
+
+from meshon.geometry.closest import closest_barycentrics
 
 _o3c: Any = o3d.core  # Open3D's stubs do not describe its numpy interop
 
@@ -36,7 +39,7 @@ class TriangleBVH:
         face = result["primitive_ids"].numpy().astype(np.int64)
         uv = result["primitive_uvs"].numpy().astype(np.float64)  # Open3D: p = (1-u-v) v0 + u v1 + v v2
         bary = np.column_stack([1.0 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]])
-        return face, bary
+        return face, closest_barycentrics(points, self.vertices[self.faces[face]], bary)  # exact on that face
 
     def closest_points(self, points: np.ndarray) -> np.ndarray:
         """Nearest surface points (N, 3) in float64, recomputed from the triangle and weights."""

@@ -10,8 +10,8 @@ import numpy as np
 
 from meshon.core.frames import Frames
 from meshon.core.mesh import TriangleMesh
-from meshon.core.problem import CompositionProblem, RegionConfig
-from meshon.geometry.bvh import TriangleBVH
+from meshon.core.problem import EMBREE, BVHConfig, CompositionProblem, RegionConfig
+from meshon.geometry.backend import make_bvh
 from meshon.geometry.topology import face_normals, unique_edges, vertex_components
 
 
@@ -63,13 +63,13 @@ def region_point_count(n_region: int, n_accessory: int, per_accessory_vertex: fl
 
 def build_problem(
     base: TriangleMesh, accessory: TriangleMesh, region_faces: np.ndarray, cfg: RegionConfig, *,
-    material: Any = None, texts: tuple[str, str] = ("", ""), threads: int = 0,
+    material: Any = None, texts: tuple[str, str] = ("", ""), bvh: BVHConfig = EMBREE,
 ) -> CompositionProblem:
     """Normalize base, accessory and region (face indices (R,) into ``base.faces``) and build their BVHs.
 
     ``material`` is the example's accessory material (text, numbers or None), kept for Step 4;
     ``texts`` = (accessory text, base text), the labels the VLM agents get.
-    ``threads``: BVH query threads (0: all cores).
+    ``bvh``: which BVH backend answers the queries (``conf/bvh``).
     """
     region_faces = np.asarray(region_faces, dtype=np.int64)
     region_tris = base.faces[region_faces]
@@ -102,19 +102,20 @@ def build_problem(
         base_diagonal=base.bbox_diagonal / region_diag,
         region_normal=mean_normal,
         approach_axes=approach_axes(normals, mean_normal, cfg.band_ratio, cfg.min_mean_normal),
-        base_bvh=TriangleBVH(base_vertices, base.faces, threads),
-        region_bvh=TriangleBVH(base_vertices, region_tris, threads),
-        accessory_bvh=TriangleBVH(acc_vertices, accessory.faces, threads),
+        base_bvh=make_bvh(base_vertices, base.faces, bvh),
+        region_bvh=make_bvh(base_vertices, region_tris, bvh),
+        accessory_bvh=make_bvh(acc_vertices, accessory.faces, bvh),
         base_edges=unique_edges(base.faces),
         accessory_edges=unique_edges(accessory.faces),
         accessory_components=vertex_components(len(acc_vertices), accessory.faces),
         accessory_material=material,
         accessory_text=texts[0],
         base_text=texts[1],
+        bvh=bvh,
     )
 
 
-def deformed_problem(problem: CompositionProblem, vertices: np.ndarray, threads: int = 0) -> CompositionProblem:
+def deformed_problem(problem: CompositionProblem, vertices: np.ndarray) -> CompositionProblem:
     """The same problem with the accessory replaced by a deformed copy given in the *base* frame.
 
     Same faces, edges and components; pose it with :meth:`Pose.identity` (its local frame is the
@@ -124,4 +125,4 @@ def deformed_problem(problem: CompositionProblem, vertices: np.ndarray, threads:
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     rest = problem.accessory_vertices if problem.accessory_rest is None else problem.accessory_rest
     return replace(problem, accessory_vertices=vertices, accessory_rest=rest,
-                   accessory_bvh=TriangleBVH(vertices, problem.accessory_faces, threads))
+                   accessory_bvh=make_bvh(vertices, problem.accessory_faces, problem.bvh))

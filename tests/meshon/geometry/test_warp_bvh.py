@@ -1,0 +1,105 @@
+"""The Warp BVH (on Warp's CPU device) answers as the Embree one: distances, nearest triangles except ties,
+segment hits, refits, and the gradients of L_p of a problem built on it. CUDA: marked, skipped without a GPU."""
+
+import numpy as np
+import pytest
+import torch
+
+from meshon.core.errors import ConfigError
+from meshon.core.problem import BVHConfig
+from meshon.geometry.bvh import TriangleBVH
+from meshon.io.example import load_example
+from meshon.losses.proximity import proximity_loss
+from meshon.rigid.objective import RigidDistances
+from meshon.rigid.parameters import PoseParameters
+from tests.conftest import EXAMPLES
+
+wp = pytest.importorskip("warp", reason="warp-lang (the gpu extra) is not installed")
+from meshon.geometry.warp_bvh import WarpBVH, warp_device  # noqa: E402
+
+BUILT_INS = sorted(p.name for p in EXAMPLES.iterdir() if (p / "example.yaml").is_file())
+TIE = 1e-6  # of the mesh's bounding-box diagonal: two triangles this close to equally near are a tie
+
+
+def queries(vertices: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """Points near the surface, inside, and far from it."""
+    rng = np.random.default_rng(seed)
+    diagonal = float(np.linalg.norm(np.ptp(vertices, axis=0)))
+    near = vertices[rng.integers(0, len(vertices), n)] + rng.normal(size=(n, 3)) * 0.02 * diagonal
+    far = vertices.mean(axis=0) + rng.normal(size=(n // 4, 3)) * 2.0 * diagonal
+    return np.vstack([near, far])
+
+
+@pytest.mark.parametrize("name", BUILT_INS)
+@pytest.mark.parametrize("part", ["base", "accessory"])
+def test_closest_points_and_segments_agree_with_embree(name, part):
+    mesh = getattr(load_example(EXAMPLES / name), part)
+    embree, warp = TriangleBVH(mesh.vertices, mesh.faces), WarpBVH(mesh.vertices, mesh.faces, "cpu")
+    points = queries(mesh.vertices, 3000, seed=len(name))
+    face_e, _ = embree.closest(points)
+    face_w, bary_w = warp.closest(points)
+    assert np.allclose(bary_w.sum(axis=1), 1.0) and (bary_w > -1e-6).all()
+    d_e, d_w = embree.distance(points), warp.distance(points)
+    diagonal = mesh.bbox_diagonal
+    same = face_e == face_w
+    assert same.mean() > 0.5
+    # the same triangle: the same nearest point, exact in float64 on it (meshon.geometry.closest)
+    assert (np.abs(d_e - d_w)[same] <= 1e-9 * np.maximum(d_e[same], diagonal * 1e-6)).all()
+    # another triangle: a tie at the float32 precision of the search (shared edges and vertices, or equally near)
+    assert (np.abs(d_e - d_w)[~same] <= TIE * diagonal).all()
+    far = d_e > 0.01 * diagonal
+    assert np.median(np.abs(d_e - d_w)[far] / d_e[far]) < 1e-6
+    rng = np.random.default_rng(1)
+    ends = points + rng.normal(size=points.shape) * 0.05 * diagonal
+    first_e, first_w = embree.segments_first_face(points, ends), warp.segments_first_face(points, ends)
+    assert (embree.segments_hit(points, ends) == warp.segments_hit(points, ends)).mean() > 0.999
+    assert (first_e == first_w).mean() > 0.999
+
+
+def test_a_refit_answers_as_a_fresh_build():
+    mesh = load_example(EXAMPLES / "torus_capsule").accessory
+    warp = WarpBVH(mesh.vertices, mesh.faces, "cpu")
+    moved = mesh.vertices * [1.0, 1.3, 0.8] + [0.1, 0.0, -0.2]
+    warp.refit(moved)
+    points = queries(moved, 1000, seed=3)
+    assert np.allclose(warp.distance(points), TriangleBVH(moved, mesh.faces).distance(points), atol=1e-6)
+
+
+def test_the_proximity_loss_and_its_gradient_agree_on_a_problem_built_on_warp():
+    from tests.conftest import compose_config, example_problem
+
+    cfg = compose_config()
+    values, grads = [], []
+    for backend in ("embree", "warp"):
+        problem = example_problem("glasses_head_hubs", cfg, BVHConfig(backend, "cpu", 0))
+        distances = RigidDistances.build(problem, None, 0, 0.5)
+        params = PoseParameters(problem.frames.matrix_to_pose(np.eye(4)))  # the glasses as modelled on the head
+        acc_sq, region_sq = distances.proximity_terms(params)
+        loss = proximity_loss(acc_sq, region_sq, 0.5)
+        loss.backward()
+        values.append(float(loss))
+        grads.append(torch.cat([p.grad.reshape(-1) for p in params.parameters()]).numpy())
+    assert values[1] == pytest.approx(values[0], rel=1e-6)
+    assert np.allclose(grads[1], grads[0], rtol=1e-5, atol=1e-8 * np.abs(grads[0]).max())
+
+
+def test_device_auto_is_the_cpu_without_a_gpu_and_cuda_is_refused_before_init():
+    from flows.validate import check_bvh
+
+    with pytest.raises(ConfigError, match="bvh.backend must be embree or warp"):
+        BVHConfig("optix", "auto", 0)
+    with pytest.raises(ConfigError, match="bvh.device must be auto, cpu, cuda"):
+        BVHConfig("warp", "gpu", 0)
+    if wp.get_cuda_device_count() > 0:
+        pytest.skip("this machine has a GPU")
+    assert warp_device("auto") == "cpu"
+    with pytest.raises(ConfigError, match="bvh.device=cuda: Warp sees no CUDA device"):
+        check_bvh(BVHConfig("warp", "cuda", 0))
+
+
+@pytest.mark.skipif(wp.get_cuda_device_count() == 0, reason="needs a CUDA device")
+def test_cuda_answers_as_the_cpu():
+    mesh = load_example(EXAMPLES / "hat_head_makehuman").base
+    points = queries(mesh.vertices, 20000, seed=5)
+    cpu, cuda = WarpBVH(mesh.vertices, mesh.faces, "cpu"), WarpBVH(mesh.vertices, mesh.faces, "cuda")
+    assert np.abs(cpu.distance(points) - cuda.distance(points)).max() <= TIE * mesh.bbox_diagonal
