@@ -9,6 +9,8 @@ distances a stage differentiates do not carry the search's float32 noise.
 
 import numpy as np
 
+DEGENERATE = 1e-12  # sin^2 of the triangle's angle at v0 below this: degenerate, the BVH's weights are kept
+
 
 def closest_barycentrics(points: np.ndarray, triangles: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Barycentric weights (N, 3) of the closest point of each triangle (N, 3, 3) to each point (N, 3).
@@ -16,35 +18,41 @@ def closest_barycentrics(points: np.ndarray, triangles: np.ndarray, fallback: np
     Degenerate triangles (zero area) keep their ``fallback`` weights (N, 3) (the BVH's).
     """
     p = np.asarray(points, np.float64)
-    a, b, c = (np.asarray(triangles[:, k], np.float64) for k in range(3))
-    ab, ac, ap, bp, cp = b - a, c - a, p - a, p - b, p - c
-    d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
-    d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
-    d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
+    tri = np.asarray(triangles, np.float64)
+    a = tri[:, 0]
+    ab, ac, ap = tri[:, 1] - a, tri[:, 2] - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    ab_ab, ab_ac, ac_ac = np.einsum("ij,ij->i", ab, ab), np.einsum("ij,ij->i", ab, ac), np.einsum("ij,ij->i", ac, ac)
+    d3, d4 = d1 - ab_ab, d2 - ab_ac  # ab.(p - b), ac.(p - b)
+    d5, d6 = d1 - ab_ac, d2 - ac_ac  # ab.(p - c), ac.(p - c)
     va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    out = np.array(fallback, np.float64, copy=True)
-    total = va + vb + vc
     with np.errstate(divide="ignore", invalid="ignore"):
-        inside = total > 0  # a proper triangle (the face regions below override where they apply)
-        v, w = vb / total, vc / total
-        out[inside] = np.column_stack([1 - v - w, v, w])[inside]
-        e_bc = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)  # edge BC
-        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        out[e_bc] = np.column_stack([np.zeros_like(t), 1 - t, t])[e_bc]
-        e_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)  # edge AC
-        t = d2 / (d2 - d6)
-        out[e_ac] = np.column_stack([1 - t, np.zeros_like(t), t])[e_ac]
-        corner_c = (d6 >= 0) & (d5 <= d6)
-        out[corner_c] = [0.0, 0.0, 1.0]
-        e_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)  # edge AB
-        t = d1 / (d1 - d3)
-        out[e_ab] = np.column_stack([1 - t, t, np.zeros_like(t)])[e_ab]
-        corner_b = (d3 >= 0) & (d4 <= d3)
-        out[corner_b] = [0.0, 1.0, 0.0]
-        corner_a = (d1 <= 0) & (d2 <= 0)
-        out[corner_a] = [1.0, 0.0, 0.0]
-    degenerate = np.linalg.norm(np.cross(ab, ac), axis=-1) <= 1e-300
-    out[degenerate] = np.asarray(fallback, np.float64)[degenerate]
-    bad = ~np.isfinite(out).all(axis=1)
-    out[bad] = np.asarray(fallback, np.float64)[bad]
+        total = va + vb + vc
+        v, w = vb / total, vc / total  # the projection onto the plane: the answer when it falls inside the face
+        outside = np.flatnonzero((va < 0) | (vb < 0) | (vc < 0))
+        if len(outside):  # a vertex or edge region (Ericson's tests, lowest precedence first)
+            v[outside], w[outside] = _outside(d1[outside], d2[outside], d3[outside], d4[outside], d5[outside],
+                                              d6[outside], va[outside], vb[outside], vc[outside], v[outside], w[outside])
+    out = np.stack([1.0 - v - w, v, w], axis=1)
+    bad = ~np.isfinite(out).all(axis=1) | (ab_ab * ac_ac - ab_ac * ab_ac <= DEGENERATE * ab_ab * ac_ac)
+    if bad.any():
+        out[bad] = np.asarray(fallback, np.float64)[bad]
     return out
+
+
+def _outside(d1: np.ndarray, d2: np.ndarray, d3: np.ndarray, d4: np.ndarray, d5: np.ndarray, d6: np.ndarray,
+             va: np.ndarray, vb: np.ndarray, vc: np.ndarray, v: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weights (v, w) of v1 and v2 for points whose projection leaves the face: its nearest edge or vertex."""
+    on_bc = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)
+    t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    v, w = np.where(on_bc, 1 - t, v), np.where(on_bc, t, w)
+    on_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+    v, w = np.where(on_ac, 0.0, v), np.where(on_ac, d2 / (d2 - d6), w)
+    at_c = (d6 >= 0) & (d5 <= d6)
+    v, w = np.where(at_c, 0.0, v), np.where(at_c, 1.0, w)
+    on_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+    v, w = np.where(on_ab, d1 / (d1 - d3), v), np.where(on_ab, 0.0, w)
+    at_b = (d3 >= 0) & (d4 <= d3)
+    v, w = np.where(at_b, 1.0, v), np.where(at_b, 0.0, w)
+    at_a = (d1 <= 0) & (d2 <= 0)
+    return np.where(at_a, 0.0, v), np.where(at_a, 0.0, w)
