@@ -7,7 +7,7 @@ import pandas as pd
 from hydra import compose, initialize_config_dir
 
 from flows.config import register_configs, to_plain
-from meshon.core.problem import CompositionProblem, RegionConfig
+from meshon.core.problem import BVHConfig, CompositionProblem, RegionConfig
 from meshon.io.example import Example, load_example
 from meshon.pipeline import StageRun, StageSpec, run_pipeline
 from tasks import pipeline
@@ -24,11 +24,11 @@ def load_config(overrides: list[str], config_name: str = "compose") -> dict[str,
 
 
 def problem_of(example: Example, cfg: dict[str, Any]) -> CompositionProblem:
-    """The normalized problem of a loaded example, read with ``cfg["region"]``."""
+    """The normalized problem of a loaded example, read with ``cfg["region"]``, its BVHs on ``cfg["bvh"]``."""
     from meshon.geometry.normalize import build_problem
 
     return build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**cfg["region"]),
-                         material=example.spec.material)
+                         material=example.spec.material, bvh=BVHConfig(**cfg["bvh"]))
 
 
 def load_problem(folder: Path, cfg: dict[str, Any]) -> tuple[Example, CompositionProblem]:

@@ -1,6 +1,7 @@
 """Speed of initialization + Steps 1-3 on an 8646-vertex accessory and a 107k-face base.
 
-    python -m benchmarks.rigid_pipeline [--repeat 1] [--output docs/benchmarks/rigid_pipeline.json]
+    python -m benchmarks.rigid_pipeline [--repeat 1] [--output docs/benchmarks/rigid_pipeline.json] [overrides...]
+    python -m benchmarks.rigid_pipeline bvh.backend=warp bvh.device=cpu --output /tmp/rigid_warp_cpu.json   # Warp's BVH
 
 The base is the shipped MakeHuman body subdivided once (midpoint, 26756 -> 107024 faces); the
 accessory a torus headband of 131 x 66 = 8646 vertices (17292 faces, the size of the paper's
