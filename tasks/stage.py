@@ -88,7 +88,7 @@ def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], 
 def load_problem(example: dict) -> tuple[Any, Any]:
     """The normalized problem of an example and the loaded example (built once per process and example content)."""
     return _problem(example["dir"], example["fingerprint"], tuple(sorted(example["region"].items())),
-                    tuple(sorted(example.get("bvh", {"backend": "embree", "device": "auto", "threads": 0}).items())))
+                    tuple(sorted(example["bvh"].items())))
 
 
 def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,

@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 import open3d as o3d
 
-from meshon.geometry.closest import closest_barycentrics
+from meshon.geometry.closest import NearestPoints, closest_barycentrics
 
 _o3c: Any = o3d.core  # Open3D's stubs do not describe its numpy interop
 
 
-class TriangleBVH:
+class TriangleBVH(NearestPoints):
     """Bounding volume hierarchy over a fixed triangle mesh (float32 internally)."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, threads: int = 0) -> None:
@@ -40,15 +40,6 @@ class TriangleBVH:
         uv = result["primitive_uvs"].numpy().astype(np.float64)  # Open3D: p = (1-u-v) v0 + u v1 + v v2
         bary = np.column_stack([1.0 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]])
         return face, closest_barycentrics(points, self.vertices[self.faces[face]], bary)  # exact on that face
-
-    def closest_points(self, points: np.ndarray) -> np.ndarray:
-        """Nearest surface points (N, 3) in float64, recomputed from the triangle and weights."""
-        face, bary = self.closest(points)
-        return np.einsum("nk,nkd->nd", bary, self.vertices[self.faces[face]])
-
-    def distance(self, points: np.ndarray) -> np.ndarray:
-        """Unsigned distance (N,) of each query to the mesh."""
-        return np.linalg.norm(points - self.closest_points(points), axis=1)
 
     def segments_hit(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """Whether each segment [start, end] (N, 3) crosses a triangle, as a bool array (N,)."""

@@ -12,6 +12,25 @@ import numpy as np
 DEGENERATE = 1e-12  # sin^2 of the triangle's angle at v0 below this: degenerate, the BVH's weights are kept
 
 
+class NearestPoints:
+    """``closest_points`` and ``distance`` of a BVH from its ``closest`` (face, weights), ``vertices`` and ``faces``."""
+
+    vertices: np.ndarray  # (V, 3) float64
+    faces: np.ndarray  # (F, 3)
+
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def closest_points(self, points: np.ndarray) -> np.ndarray:
+        """Nearest surface points (N, 3) in float64, from the triangle and weights."""
+        face, bary = self.closest(points)
+        return np.einsum("nk,nkd->nd", bary, self.vertices[self.faces[face]])
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Unsigned distance (N,) of each query to the mesh."""
+        return np.linalg.norm(points - self.closest_points(points), axis=1)
+
+
 def closest_barycentrics(points: np.ndarray, triangles: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """Barycentric weights (N, 3) of the closest point of each triangle (N, 3, 3) to each point (N, 3).
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from meshon.geometry.closest import closest_barycentrics
+from meshon.geometry.closest import NearestPoints, closest_barycentrics
 
 wp.config.quiet = True
 
@@ -58,7 +58,7 @@ def warp_device(device: str) -> str:
     return device
 
 
-class WarpBVH:
+class WarpBVH(NearestPoints):
     """Bounding volume hierarchy over a triangle mesh on a Warp device (float32 internally)."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, device: str = "cpu") -> None:
@@ -91,15 +91,6 @@ class WarpBVH:
         found = face.numpy().astype(np.int64)
         bary = np.column_stack([u_, v_, 1.0 - u_ - v_])  # Warp: p = u v0 + v v1 + (1-u-v) v2
         return found, closest_barycentrics(points, self.vertices[self.faces[found]], bary)  # exact on that face
-
-    def closest_points(self, points: np.ndarray) -> np.ndarray:
-        """Nearest surface points (N, 3) in float64, recomputed from the triangle and weights."""
-        face, bary = self.closest(points)
-        return np.einsum("nk,nkd->nd", bary, self.vertices[self.faces[face]])
-
-    def distance(self, points: np.ndarray) -> np.ndarray:
-        """Unsigned distance (N,) of each query to the mesh."""
-        return np.linalg.norm(points - self.closest_points(points), axis=1)
 
     def segments_first_face(self, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """Index of the first triangle each segment crosses, or -1 (N,) int64."""

@@ -26,6 +26,7 @@ from meshon.core.errors import InputError
 
 GLB_MAGIC, GLB_VERSION = b"glTF", 2
 CHUNK_JSON, CHUNK_BIN = 0x4E4F534A, 0x004E4942
+FLOAT, UNSIGNED_SHORT = 5126, 5123  # componentType codes
 COMPONENT: dict[int, type[np.number]] = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 UNSUPPORTED = {"KHR_draco_mesh_compression": "Draco-compressed", "EXT_meshopt_compression": "meshopt-compressed"}
@@ -101,7 +102,7 @@ class Document:
         self.items("bufferViews").append(view)
         return len(self.json["bufferViews"]) - 1
 
-    def append_accessor(self, values: np.ndarray, component: int = 5126, kind: str | None = None,
+    def append_accessor(self, values: np.ndarray, component: int = FLOAT, kind: str | None = None,
                         normalized: bool = False, target: int | None = 34962) -> int:
         """Append ``values`` (count, width) as a new accessor of ``component`` type; its index (min/max for floats)."""
         values = np.asarray(values)
@@ -113,7 +114,7 @@ class Document:
                                     "count": len(values), "type": kind}
         if normalized:
             accessor["normalized"] = True
-        if component == 5126 and len(values) and kind != "MAT4":
+        if component == FLOAT and len(values) and kind != "MAT4":
             accessor["min"] = [float(x) for x in data.min(axis=0)]
             accessor["max"] = [float(x) for x in data.max(axis=0)]
         self.items("accessors").append(accessor)

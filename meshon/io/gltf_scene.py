@@ -19,10 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from meshon.core.errors import InputError
-from meshon.io.gltf import Document, read_document
+from meshon.io.gltf import FLOAT, Document, read_document
 
 TRIANGLES, STRIP, FAN = 4, 5, 6
-FLOAT, UNSIGNED_SHORT = 5126, 5123
 
 
 @dataclass(frozen=True)

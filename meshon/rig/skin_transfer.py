@@ -17,11 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from meshon.geometry.bvh import TriangleBVH
-from meshon.io.gltf import Document
+from meshon.io.gltf import FLOAT, UNSIGNED_SHORT, Document
 from meshon.io.gltf_scene import Instance, primitive_of, scene_roots, skin_influences, vertex_transforms, world_matrices
 from meshon.rig.config import PER_SET
 
-FLOAT, UNSIGNED_SHORT = 5126, 5123
 SKIN_SETS = tuple(f"{kind}_{k}" for k in range(8) for kind in ("JOINTS", "WEIGHTS"))
 
 
