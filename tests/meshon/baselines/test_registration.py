@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from meshon.baselines.config import BaselineConfig
@@ -45,7 +46,11 @@ def test_ransac_then_icp_recovers_a_large_motion(hand):
     runs = [_ransac(source, _features(hand, cfg), cfg) for _ in range(3)]
     found = [c for c in runs if np.abs(c[:3, :3] - rotation).max() < 0.3]  # a coarse global registration
     assert len(found) >= 2, [np.abs(c[:3, :3] - rotation).max() for c in runs]
-    fine = _icp(_cloud(source), _cloud(hand), found[0], cfg)
+    # ICP from a coarse start far out in that 0.3 can stop in a nearby minimum: refine each coarse
+    # registration and keep the tightest, judged as the method would (no ground truth)
+    fines = [_icp(_cloud(source), _cloud(hand), coarse, cfg) for coarse in found]
+    tree = cKDTree(hand)
+    fine = min(fines, key=lambda m: tree.query(source @ m[:3, :3].T + m[:3, 3])[0].mean())
     assert np.abs(fine[:3, :3] - rotation).max() < 1e-4 and np.abs(fine[:3, 3] - t).max() < 1e-4
 
 
