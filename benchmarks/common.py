@@ -24,11 +24,14 @@ def load_config(overrides: list[str], config_name: str = "compose") -> dict[str,
 
 
 def problem_of(example: Example, cfg: dict[str, Any]) -> CompositionProblem:
-    """The normalized problem of a loaded example, read with ``cfg["region"]``, its BVHs on ``cfg["bvh"]``."""
+    """The normalized problem of a loaded example, read with ``cfg["region"]``, its BVHs on ``cfg["bvh"]``, its
+    tensors on ``cfg["device"]``."""
+    from meshon.core.device import resolve_device
     from meshon.geometry.normalize import build_problem
 
     return build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**cfg["region"]),
-                         material=example.spec.material, bvh=BVHConfig(**cfg["bvh"]))
+                         material=example.spec.material, bvh=BVHConfig(**cfg["bvh"]),
+                         device=str(resolve_device(cfg["device"])))
 
 
 def load_problem(folder: Path, cfg: dict[str, Any]) -> tuple[Example, CompositionProblem]:

@@ -19,6 +19,9 @@ example_dir: null        # ... or any folder in the example format (example.yaml
 output_dir: null         # null: Hydra's run dir (outputs/<date>/<time>, or the sweep job dir)
 store_dir: ${oc.env:MESHON_STORE,.meshon_store}   # stage artifacts and Prefect cache records
 progress: true           # progress bars
+device: auto             # torch device of every stage's tensors, SDS and the semantic scores: auto (cuda when torch
+                         # sees a GPU, else cpu, said in the log) | cpu | cuda | cuda:<n>; the Embree BVH, ipctk's
+                         # barrier and CCD and the Poisson solve run on the CPU whatever it says
 pipeline: [init, step1, step2, step3, step4]      # the stages, in order (config sections; tasks/<stage>.py);
                          # 'pipeline=[init,step1,step2,step3]' gives the rigid result
 

@@ -3,6 +3,7 @@
 from dataclasses import dataclass
 from typing import Any
 
+from meshon.core.device import check_device_name
 from meshon.render.config import RenderConfig
 
 
@@ -28,10 +29,13 @@ class VQAConfig:
 @dataclass(frozen=True)
 class SemanticConfig:
     enabled: bool
-    device: str
+    device: str  # auto | cpu | cuda | cuda:<n> (default: the run's ``device``)
     clip: ClipConfig
     clip_iqa: ClipIQAConfig
     vqa: VQAConfig
+
+    def __post_init__(self) -> None:
+        check_device_name(self.device, "evaluation.semantic.device")
 
 
 @dataclass(frozen=True)

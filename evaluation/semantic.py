@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from evaluation.names import SCORES
+from meshon.core.device import resolve_device
 
 # Reporting conventions, not tunables: torchmetrics' CLIPScore is 100 * cosine and the paper reports the cosine;
 # the VQAScore paper reports the probability in percent.
@@ -237,7 +238,7 @@ def semantic_scores(images: list[np.ndarray], text: str, cfg: dict) -> dict:
     if not images:
         raise ValueError("semantic_scores needs at least one image")
     views = [_rgb(image) for image in images]
-    device = str(cfg["device"])
+    device = str(resolve_device(str(cfg["device"]), "evaluation.semantic.device"))
 
     def section(name: str) -> tuple[dict, str | None]:
         """A metric's config (``conf/evaluation``: ``semantic.<name>``) and model ref; a null section or model disables it."""

@@ -29,9 +29,10 @@ class PlannedStage:
 
 
 def example_entry(spec: ExampleSpec, cfg: dict[str, Any]) -> dict[str, Any]:
-    """What the stage tasks get of an example: its folder, the content hash of its files, the region settings and
-    the BVH backend (``cfg["region"]``, ``cfg["bvh"]``)."""
-    return {"dir": str(spec.root), "fingerprint": spec.fingerprint(), "region": cfg["region"], "bvh": cfg["bvh"]}
+    """What the stage tasks get of an example: its folder, the content hash of its files, the region settings,
+    the BVH backend and the tensors' device (``cfg["region"]``, ``cfg["bvh"]``, ``cfg["device"]``, as written)."""
+    return {"dir": str(spec.root), "fingerprint": spec.fingerprint(), "region": cfg["region"], "bvh": cfg["bvh"],
+            "device": cfg["device"]}
 
 
 def compose_plan(cfg: dict[str, Any]) -> list[PlannedStage]:

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from meshon.core.device import DeviceUnavailable, check_device_name, resolve_device
 from meshon.core.errors import ConfigError, InputError
 from meshon.core.problem import BVHConfig, RegionConfig
 from meshon.io.example import EXAMPLE_FILE, ExampleSpec, load_spec
@@ -45,6 +46,7 @@ def check_config(cfg: dict[str, Any]) -> None:
         raise ConfigError(str(error)) from None
     RegionConfig(**cfg["region"])
     RigConfig(**cfg["rig"])
+    check_device(cfg["device"])
     check_bvh(BVHConfig(**cfg["bvh"]))
     for stage in stages:
         stage.spec.make_config(cfg[stage.section])
@@ -52,11 +54,23 @@ def check_config(cfg: dict[str, Any]) -> None:
         check_vlm(cfg["init"]["vlm"])
     if "step4" in cfg["pipeline"]:
         check_sds(cfg["step4"]["sds"])
+    if "evaluation" in cfg:  # the benchmark's
+        check_device_name(cfg["evaluation"]["semantic"]["device"], "evaluation.semantic.device")
     if "baseline" in cfg:
         from meshon.baselines.config import BaselineConfig
 
         for method in (m for m in cfg.get("methods", []) if m.startswith(("best_", "ransac_"))):
             BaselineConfig(**cfg["baseline"], method=method)
+
+
+def check_device(name: str) -> None:
+    """``device`` is a device name, and an explicit CUDA device is one torch sees (``auto`` falls back by itself)."""
+    check_device_name(name)
+    if name.startswith("cuda"):
+        try:
+            resolve_device(name)
+        except DeviceUnavailable as error:
+            raise ConfigError(str(error)) from None
 
 
 def check_bvh(bvh: "BVHConfig") -> None:

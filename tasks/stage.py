@@ -71,24 +71,27 @@ def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
 
 @functools.lru_cache(maxsize=2)
 def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], ...],
-             bvh: tuple[tuple[str, Any], ...]) -> tuple[Any, Any]:
+             bvh: tuple[tuple[str, Any], ...], device: str) -> tuple[Any, Any]:
+    from meshon.core.device import describe, resolve_device
     from meshon.core.problem import BVHConfig, RegionConfig
     from meshon.geometry.normalize import build_problem
 
     example = load_example(example_dir)
     config = BVHConfig(**dict(bvh))
+    tensors = resolve_device(device)
     problem = build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**dict(region)),
                             material=example.spec.material,
-                            texts=(example.spec.accessory_text or "", example.spec.base_text or ""), bvh=config)
-    if config.backend != "embree":
-        log.info("BVH queries on %s (device %s)", config.backend, getattr(problem.base_bvh, "device", config.device))
+                            texts=(example.spec.accessory_text or "", example.spec.base_text or ""), bvh=config,
+                            device=str(tensors))
+    log.info("tensors on %s; BVH queries on %s (device %s)", describe(device, tensors), config.backend,
+             getattr(problem.base_bvh, "device", "cpu"))
     return problem, example
 
 
 def load_problem(example: dict) -> tuple[Any, Any]:
     """The normalized problem of an example and the loaded example (built once per process and example content)."""
     return _problem(example["dir"], example["fingerprint"], tuple(sorted(example["region"].items())),
-                    tuple(sorted(example["bvh"].items())))
+                    tuple(sorted(example["bvh"].items())), example["device"])
 
 
 def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,
@@ -151,8 +154,8 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
         computed_by=provenance(), context=result.context,
     ).to_dict()
     write_json(folder / RECORD, record)
-    log.info("%s: %.1f s, intersection-free %s, region gap median %.4g", spec.name, record["seconds"],
-             record["metrics"]["intersection_free"], record["metrics"]["region_gap_median"])
+    log.info("%s: %.1f s on %s, intersection-free %s, region gap median %.4g", spec.name, record["seconds"],
+             problem.device, record["metrics"]["intersection_free"], record["metrics"]["region_gap_median"])
     return record
 
 

@@ -3,6 +3,9 @@
 import copy
 import functools
 import os
+import shutil
+import tempfile
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -22,6 +25,7 @@ if os.environ.get("PYTEST_XDIST_WORKER"):  # `make test` runs two workers on two
     torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parent.parent
+SERVER_STARTUP_SECONDS = 180  # a loaded 2-core machine
 EXAMPLES = REPO / "data" / "examples"
 MESHES = REPO / "data" / "meshes"
 # short schedules for end-to-end runs of the flows (everything else as the users have it)
@@ -53,12 +57,52 @@ def compose_config(*overrides: str, name: str = "compose") -> dict[str, Any]:
     return copy.deepcopy(_composed(name, overrides))
 
 
+SHARED_SERVER = "MESHON_TEST_PREFECT_API_URL"  # the run's one Prefect server, started by the controlling process
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Start one temporary Prefect server for the whole run, before the xdist workers are spawned.
+
+    It boots in the background while the workers import and collect, and every worker's flow tests
+    use it: with a server per worker, each of the two paid its ~35 s start-up on a loaded machine.
+    """
+    if hasattr(config, "workerinput") or SHARED_SERVER in os.environ:  # a worker, or a server given already
+        return
+    from flows.runtime import EarlyServer, apply_prefect_defaults
+
+    apply_prefect_defaults()
+    home = tempfile.mkdtemp(prefix="meshon-test-prefect-")  # its own SQLite DB
+    config._meshon_server = (EarlyServer(env={"PREFECT_HOME": home}), home)  # type: ignore[attr-defined]
+    os.environ[SHARED_SERVER] = config._meshon_server[0].api_url  # type: ignore[attr-defined]  # workers inherit it
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    started = getattr(config, "_meshon_server", None)
+    if started is not None:
+        server, home = started
+        server.stop()
+        shutil.rmtree(home, ignore_errors=True)
+        os.environ.pop(SHARED_SERVER, None)
+
+
 @pytest.fixture(scope="session")
 def prefect_server():
-    """One temporary Prefect server for every flow test of the run."""
-    from prefect.testing.utilities import prefect_test_harness
+    """The run's Prefect server (see :func:`pytest_configure`), once it answers; the API of every flow test."""
+    import httpx
+    from prefect.settings import PREFECT_API_URL, temporary_settings
 
-    with prefect_test_harness(server_startup_timeout=120):
+    url = os.environ[SHARED_SERVER]
+    deadline = time.monotonic() + SERVER_STARTUP_SECONDS
+    while True:
+        try:
+            if httpx.get(f"{url}/health", timeout=1.0).status_code == 200:
+                break
+        except httpx.TransportError:
+            pass
+        if time.monotonic() > deadline:
+            pytest.fail(f"the test run's Prefect server at {url} did not answer within {SERVER_STARTUP_SECONDS} s")
+        time.sleep(0.1)
+    with temporary_settings({PREFECT_API_URL: url}):
         yield
 
 

@@ -4,5 +4,5 @@ defaults:
   - _self_
 
 backend: embree   # embree: Open3D's RaycastingScene, multi-threaded CPU | warp: NVIDIA Warp's wp.Mesh (pip install 'meshon[gpu]')
-device: auto      # warp only: auto (cuda when Warp sees a GPU, else cpu) | cpu | cuda | cuda:<n>
+device: ${device} # warp only: auto (cuda when Warp sees a GPU, else cpu) | cpu | cuda | cuda:<n>; the run's device
 threads: 0        # embree only: query threads (0 = all cores)

@@ -20,7 +20,7 @@ render:                            # grey renders, "4 manually sampled viewpoint
   threads: 0                       # 0 = all cores
 semantic:
   enabled: true
-  device: cpu                      # cuda where there is one
+  device: ${device}                # auto | cpu | cuda | cuda:<n>: the run's device
   clip:                            # CLIP score (Radford et al. 2021): cosine of image and text embeddings, 0..1
     model: openai/clip-vit-base-patch32           # hub id (must be in the local Hugging Face cache) or a local folder; null = skip
   clip_iqa:                        # CLIP-IQA (Wang et al. 2023): P("Good photo." vs "Bad photo."), 0..1

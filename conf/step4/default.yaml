@@ -89,6 +89,6 @@ sds:
   albedo: [0.7, 0.7]         # grey of (accessory, base)
   ambient: 0.25
   background: 1.0
-  device: auto               # auto (cuda when available) | cpu | cuda
+  device: ${device}          # where the model runs: auto (cuda when available) | cpu | cuda | cuda:<n>; the run's device
   half_precision: true       # float16 model on CUDA (float32 on the CPU)
   seed: 0

@@ -71,7 +71,8 @@ def _die_with_parent(parent: int):
 class EarlyServer:
     """One uvicorn subprocess serving ``prefect.server.api.server:create_app`` on a free local port."""
 
-    def __init__(self) -> None:
+    def __init__(self, env: dict[str, str] | None = None) -> None:
+        """``env``: variables set for the server only (e.g. its own ``PREFECT_HOME``), over this process's."""
         listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)  # bound here and handed over: no port race
         listener.bind(("127.0.0.1", 0))
         listener.listen(LISTEN_BACKLOG)
@@ -87,7 +88,8 @@ class EarlyServer:
                 "--fd", str(listener.fileno()),
                 "--log-level", "error", "--lifespan", "on",
             ],
-            env={**os.environ, "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1"},
+            env={**os.environ, **(env or {}), "PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1",
+                 "PREFECT__SERVER_FINAL": "1"},
             stdout=self.log_file,
             stderr=subprocess.STDOUT,
             pass_fds=(listener.fileno(),),

@@ -17,6 +17,7 @@ import ipctk
 import numpy as np
 import torch
 
+from meshon.core.device import on_device, to_numpy
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import AccessorySurface
 from meshon.geometry.collision_mesh import LocalCollisionMesh
@@ -88,9 +89,9 @@ class BarrierFunction(torch.autograd.Function):
     @staticmethod
     def forward(ctx: Any, x: torch.Tensor, barrier: Any, surface: Any) -> torch.Tensor:  # noqa: D102
         # barrier: anything with value_and_gradient(x (V, 3), surface) -> (float, (V, 3))
-        value, grad = barrier.value_and_gradient(x.detach().numpy(), surface)
-        ctx.save_for_backward(torch.as_tensor(grad, dtype=x.dtype))
-        return torch.tensor(value, dtype=x.dtype)
+        value, grad = barrier.value_and_gradient(to_numpy(x), surface)  # ipctk: on the CPU
+        ctx.save_for_backward(on_device(grad, x))
+        return torch.tensor(value, dtype=x.dtype, device=x.device)
 
     @staticmethod
     def backward(ctx: Any, grad_output: torch.Tensor) -> tuple[torch.Tensor, None, None]:  # noqa: D102

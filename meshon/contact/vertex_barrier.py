@@ -8,6 +8,7 @@ accessory (a sharp base feature can reach an accessory face between its vertices
 import numpy as np
 import torch
 
+from meshon.core.device import on_device, to_numpy
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import AccessorySurface
 from meshon.losses.barrier import barrier
@@ -42,25 +43,26 @@ class VertexFaceBarrier:
                  base_side: bool) -> None:
         self.problem, self.h, self.base_side = problem, h, base_side
         edges, t = edge_points if edge_points is not None else (np.zeros((0, 2), np.int64), np.zeros(0))
-        self.edges, self.t = torch.as_tensor(edges), torch.as_tensor(t)[:, None]  # (S, 2), (S, 1)
-        self.faces = torch.as_tensor(problem.accessory_faces)
+        device = problem.device
+        self.edges, self.t = torch.as_tensor(edges, device=device), torch.as_tensor(t, device=device)[:, None]  # (S, 2), (S, 1)
+        self.faces = torch.as_tensor(problem.accessory_faces, device=device)
 
     def _to_base(self, points: torch.Tensor) -> torch.Tensor:
         """Distances (N,) of accessory points (N, 3) to the base."""
-        nearest = torch.as_tensor(self.problem.base_bvh.closest_points(points.detach().numpy()), dtype=points.dtype)
+        nearest = on_device(self.problem.base_bvh.closest_points(to_numpy(points)), points)
         return torch.sqrt(((points - nearest) ** 2).sum(-1) + EPS_SQ)
 
     def _base_to_accessory(self, x: torch.Tensor, surface: AccessorySurface) -> torch.Tensor:
         """Distances (M,) to the accessory of the base vertices within h of its bounding box."""
-        xd = x.detach().numpy()
+        xd = to_numpy(x)
         lo, hi = xd.min(axis=0) - self.h, xd.max(axis=0) + self.h
         base = self.problem.base_vertices
         near = base[np.all((base >= lo) & (base <= hi), axis=1)]
         if len(near) == 0:
-            return torch.zeros(0, dtype=x.dtype)
+            return torch.zeros(0, dtype=x.dtype, device=x.device)
         face, bary = surface.closest(near)
-        on_surface = (torch.as_tensor(bary)[:, :, None] * x[self.faces[torch.as_tensor(face)]]).sum(1)
-        return torch.sqrt(((torch.as_tensor(near) - on_surface) ** 2).sum(-1) + EPS_SQ)
+        on_surface = (on_device(bary, x)[:, :, None] * x[self.faces[on_device(face, self.faces)]]).sum(1)
+        return torch.sqrt(((on_device(near, x) - on_surface) ** 2).sum(-1) + EPS_SQ)
 
     def __call__(self, x: torch.Tensor, surface: AccessorySurface) -> torch.Tensor:
         """L_IPC of accessory vertices x (V, 3), differentiable in x."""

@@ -108,6 +108,7 @@ class CompositionProblem:
     base_text: str = ""  # example.yaml's base.text (their BASE label)
     accessory_rest: np.ndarray | None = None  # (Va, 3) the input accessory when accessory_vertices is a deformed copy
     bvh: BVHConfig = EMBREE  # the backend of base_bvh, region_bvh, accessory_bvh and of every BVH built from them
+    device: str = "cpu"  # torch device of every stage's tensors (the top-level ``device`` setting, resolved)
 
     @property
     def region_vertices(self) -> np.ndarray:

@@ -18,6 +18,8 @@ oriented pair (rest angle near pi) does not jump.
 import numpy as np
 import torch
 
+from meshon.core.device import CPU, Device
+
 
 def hinges(faces: np.ndarray) -> np.ndarray:
     """(H, 4) vertex ids (i, j, k, l) of every edge (i, j) shared by exactly two faces (i, j, k) and (., ., l)."""
@@ -47,9 +49,9 @@ def _dihedral_terms(x: torch.Tensor, hinge: torch.Tensor) -> tuple[torch.Tensor,
 class BendingRest:
     """Rest hinges of a mesh: their vertex ids, rest angles and weights 3 |e|^2 / A."""
 
-    def __init__(self, rest: np.ndarray, faces: np.ndarray, area_floor: float) -> None:
-        x = torch.as_tensor(np.asarray(rest, dtype=np.float64))
-        self.hinge = torch.as_tensor(hinges(faces))  # (H, 4)
+    def __init__(self, rest: np.ndarray, faces: np.ndarray, area_floor: float, device: Device = CPU) -> None:
+        x = torch.as_tensor(np.asarray(rest, dtype=np.float64), device=device)
+        self.hinge = torch.as_tensor(hinges(faces), device=device)  # (H, 4)
         with torch.no_grad():
             self.sin0, self.cos0 = _dihedral_terms(x, self.hinge)
             xi, xj, xk, xl = (x[self.hinge[:, c]] for c in range(4))

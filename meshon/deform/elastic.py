@@ -54,6 +54,7 @@ from meshon.contact.ipc_barrier import IPCBarrier, set_ipc_threads
 from meshon.contact.safe_step import PathCheck, safe_step
 from meshon.contact.self_contact import SelfContact
 from meshon.core.certificate import OWN_CROSSING_RINGS
+from meshon.core.device import to_numpy
 from meshon.core.mesh import face_areas
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
@@ -98,21 +99,22 @@ class ElasticObjective:
 
     def __init__(self, problem: CompositionProblem, rest: WeldedMesh, material: Material, cfg: Step4Config,
                  guidance: Guidance | None) -> None:
-        self.cfg, self.material, self.bvh = cfg, material, problem.bvh
+        self.cfg, self.material, self.bvh, self.device = cfg, material, problem.bvh, problem.device
+        device = problem.device
         self.guidance = guidance if guidance is not None and cfg.sds.weight > 0 else None
         self.sds_model: tuple[torch.Tensor, float, torch.Tensor] | None = None  # (x_k (V, 3), L_SDS(x_k), g_k (V, 3))
         self.stiffness = cfg.barrier_weight  # kappa of the base barrier (the settle phase lowers it)
-        self.faces, self.faces_t = rest.faces, torch.as_tensor(rest.faces)
+        self.faces, self.faces_t = rest.faces, torch.as_tensor(rest.faces, device=device)
         areas = vertex_areas(rest.vertices, rest.faces)
         self.area = float(areas.sum())  # the accessory's rest area: every term is per unit of it
-        self.acc_weights = torch.as_tensor(areas / self.area)  # (V,) area weights of the accessory side
+        self.acc_weights = torch.as_tensor(areas / self.area, device=device)  # (V,) area weights of the accessory side
         self.region = RegionSurface(problem)
-        self.region_points = torch.as_tensor(problem.region_points)  # (Nr, 3)
+        self.region_points = torch.as_tensor(problem.region_points, device=device)  # (Nr, 3)
         self.region_points_np = problem.region_points
         self.region_weights = torch.full((len(problem.region_points),), 1.0 / len(problem.region_points),
-                                         dtype=torch.float64)  # area-uniform samples: the region's area, shared
-        self.shape = RestShape(rest.vertices, rest.faces, cfg.area_floor)
-        self.hinges = BendingRest(rest.vertices, rest.faces, cfg.area_floor)
+                                         dtype=torch.float64, device=device)  # area-uniform samples: the region's area
+        self.shape = RestShape(rest.vertices, rest.faces, cfg.area_floor, device)
+        self.hinges = BendingRest(rest.vertices, rest.faces, cfg.area_floor, device)
         self.mu, self.lam = lame_parameters(material.young, material.poisson)
         self.barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin, faces=rest.faces, area_weighted=True)
         self.self_contact = (SelfContact(rest.vertices, rest.faces, rest.edges, cfg.barrier_h, cfg.min_separation,
@@ -123,13 +125,13 @@ class ElasticObjective:
     def track(self, x: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """Nearest accessory face (Nr,) and barycentric weights (Nr, 3) of every region point, at shape x."""
         face, bary = DeformedAccessory(x, self.faces, self.bvh).closest(self.region_points_np)
-        return torch.as_tensor(face), torch.as_tensor(bary)
+        return torch.as_tensor(face, device=self.device), torch.as_tensor(bary, device=self.device)
 
     def terms(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         cfg, area = self.cfg, self.area
         acc_sq = self.region.squared_distances(x, cfg.proximity_threshold)  # (V,)
         region_sq = squared_to_surface(self.region_points, x, self.faces_t, *self.pairs)  # (Nr,)
-        surface = DeformedAccessory(x.detach().numpy(), self.faces, self.bvh)
+        surface = DeformedAccessory(to_numpy(x), self.faces, self.bvh)
         terms = {
             "proximity": proximity_loss(acc_sq, region_sq, cfg.proximity_threshold, self.acc_weights,
                                         self.region_weights),
@@ -146,7 +148,7 @@ class ElasticObjective:
     def sample_sds(self, x: np.ndarray) -> None:
         """A fresh SDS sample at shape x (V, 3): its value and gradient become the linear model of L_SDS."""
         assert self.guidance is not None
-        leaf = torch.tensor(x, requires_grad=True)
+        leaf = torch.tensor(x, requires_grad=True, device=self.device)
         loss = self.guidance(leaf, self.faces)
         (slope,) = torch.autograd.grad(loss, leaf)
         self.sds_model = (leaf.detach(), float(loss.detach()), slope.detach().to(leaf.dtype))
@@ -159,7 +161,7 @@ class ElasticObjective:
 
     def value(self, x: np.ndarray) -> float:
         with torch.no_grad():
-            return float(self.total(self.terms(torch.as_tensor(x))))
+            return float(self.total(self.terms(torch.as_tensor(x, device=self.device))))
 
 
 class LineSearchStep:
@@ -228,7 +230,7 @@ class ElasticRun:
         elastic stiffness (the membrane energy's curvature, per unit area), so that the first steps of a
         stiff accessory are as small as its stiffness asks and those of a soft one are not."""
         mu, lam = lame_parameters(material.young, material.poisson)
-        areas = self.objective.shape.areas.numpy() / self.objective.area  # (F,) rest areas, as fractions
+        areas = to_numpy(self.objective.shape.areas) / self.objective.area  # (F,) rest areas, as fractions
         stiffness = 2.0 * self.cfg.elastic_weight * (mu + lam) * areas + PRECONDITIONER_FLOOR
         return np.repeat(1.0 / stiffness, 9)
 
@@ -237,18 +239,18 @@ class ElasticRun:
         unless ``resample`` is false, when only a deterministic weight changed)."""
         if self.guided and (resample or self.objective.sds_model is None):
             self.objective.sample_sds(self.x)
-        j = torch.tensor(self.jacobians, requires_grad=True)
+        j = torch.tensor(self.jacobians, requires_grad=True, device=self.problem.device)
         x = poisson_solve(j, self.system, known=self.x)
         terms = self.objective.terms(x)
         loss = self.objective.total(terms)
         sds_gradient: np.ndarray | float = 0.0
         if "sds" in terms:
             (g,) = torch.autograd.grad(self.cfg.sds.weight * terms["sds"], j, retain_graph=True)
-            sds_gradient = g.detach().numpy().reshape(-1)
+            sds_gradient = to_numpy(g).reshape(-1)
         loss.backward()
         self.loss, self.terms = float(loss.detach()), {k: float(v.detach()) for k, v in terms.items()}
         assert j.grad is not None
-        self.gradient = j.grad.detach().numpy().reshape(-1).copy()
+        self.gradient = to_numpy(j.grad).reshape(-1).copy()
         self.curvature_gradient = self.gradient - sds_gradient  # L-BFGS pairs: the deterministic terms only
 
     def checks(self) -> list[PathCheck]:
@@ -384,7 +386,7 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
                  run.terms["proximity"], run.history["proximity"][0])
         run.restart_from_rest()
     vertices = run.x[weld.index]  # (Va, 3) in the file's vertex order
-    x = torch.as_tensor(run.x)
+    x = torch.as_tensor(run.x, device=problem.device)
     bend = dihedral_change(x, run.objective.hinges)
     self_contact = run.objective.self_contact
     metrics: dict[str, Any] = {
@@ -400,7 +402,7 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
         "material_source": material.source,
         **strain_statistics(run.x, run.objective.shape),
         "volume_change": volume_change(weld.vertices, run.x, weld.faces),
-        "dihedral_change_max": float(np.degrees(bend.abs().max())) if len(bend) else 0.0,
+        "dihedral_change_max": float(np.degrees(float(bend.abs().max()))) if len(bend) else 0.0,
         "self_contact_h": self_contact.h if self_contact else 0.0,
         "self_contact_excluded_vertices": self_contact.excluded_vertices if self_contact else 0,
         **sds_info,

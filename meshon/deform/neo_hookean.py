@@ -15,6 +15,8 @@ project's stiffness unit (see ``conf/step4/default.yaml``).
 import numpy as np
 import torch
 
+from meshon.core.device import CPU, Device, on_device
+
 
 def lame_parameters(young: float, poisson: float) -> tuple[float, float]:
     """(mu, lambda) from Young's modulus E > 0 and Poisson's ratio -1 < nu < 0.5."""
@@ -30,7 +32,7 @@ def lame_parameters(young: float, poisson: float) -> tuple[float, float]:
 class RestShape:
     """Per-face inverse rest edge matrices D_m^-1 (F, 2, 2) and rest areas (F,)."""
 
-    def __init__(self, rest: np.ndarray, faces: np.ndarray, area_floor: float) -> None:
+    def __init__(self, rest: np.ndarray, faces: np.ndarray, area_floor: float, device: Device = CPU) -> None:
         v0, v1, v2 = (rest[faces[:, k]] for k in range(3))
         e1, e2 = v1 - v0, v2 - v0  # (F, 3)
         len1 = np.maximum(np.linalg.norm(e1, axis=1), 1e-300)
@@ -43,9 +45,9 @@ class RestShape:
         floor = area_floor * max(float(areas.mean()), 1e-300)
         degenerate = areas < floor
         dm[degenerate] = np.eye(2) * np.sqrt(2 * floor)  # zero-area faces: a tiny regular rest triangle
-        self.faces = torch.as_tensor(faces)
-        self.dm_inv = torch.as_tensor(np.linalg.inv(dm))  # (F, 2, 2)
-        self.areas = torch.as_tensor(np.maximum(areas, floor))  # (F,)
+        self.faces = torch.as_tensor(faces, device=device)
+        self.dm_inv = torch.as_tensor(np.linalg.inv(dm), device=device)  # (F, 2, 2)
+        self.areas = torch.as_tensor(np.maximum(areas, floor), device=device)  # (F,)
         self.degenerate = int(degenerate.sum())
 
     def deformation_gradients(self, x: torch.Tensor) -> torch.Tensor:
@@ -69,7 +71,7 @@ def neo_hookean(x: torch.Tensor, rest: RestShape, mu: float, lam: float) -> torc
 def strain_statistics(x: np.ndarray, rest: RestShape) -> dict[str, float]:
     """max and mean |sigma - 1| of the singular values of F, and the relative change of total area."""
     with torch.no_grad():
-        f = rest.deformation_gradients(torch.as_tensor(x))
+        f = rest.deformation_gradients(on_device(x, rest.areas))
         sigma = torch.linalg.svdvals(f)  # (F, 2)
         strain = (sigma - 1.0).abs()
         area_ratio = sigma.prod(dim=1)

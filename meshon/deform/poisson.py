@@ -20,6 +20,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 import torch
 
+from meshon.core.device import on_device, to_numpy
 from meshon.geometry.topology import vertex_components
 
 
@@ -99,13 +100,13 @@ class PoissonSolve(torch.autograd.Function):
     @staticmethod
     def forward(ctx, jacobians: torch.Tensor, system: PoissonSystem, known: np.ndarray | None) -> torch.Tensor:  # noqa: D102
         ctx.system = system
-        x = known if known is not None else system.solve(jacobians.detach().cpu().numpy().astype(np.float64))
-        return torch.as_tensor(np.array(x, dtype=np.float64), dtype=jacobians.dtype)
+        x = known if known is not None else system.solve(to_numpy(jacobians).astype(np.float64))  # scipy: on the CPU
+        return on_device(np.array(x, dtype=np.float64), jacobians)
 
     @staticmethod
     def backward(ctx, grad_output: torch.Tensor):  # noqa: D102
-        g = ctx.system.solve_adjoint(grad_output.detach().cpu().numpy().astype(np.float64))
-        return torch.as_tensor(g, dtype=grad_output.dtype), None, None
+        g = ctx.system.solve_adjoint(to_numpy(grad_output).astype(np.float64))
+        return on_device(g, grad_output), None, None
 
 
 def poisson_solve(jacobians: torch.Tensor, system: PoissonSystem, known: np.ndarray | None = None) -> torch.Tensor:

@@ -63,13 +63,14 @@ def region_point_count(n_region: int, n_accessory: int, per_accessory_vertex: fl
 
 def build_problem(
     base: TriangleMesh, accessory: TriangleMesh, region_faces: np.ndarray, cfg: RegionConfig, *,
-    material: Any = None, texts: tuple[str, str] = ("", ""), bvh: BVHConfig = EMBREE,
+    material: Any = None, texts: tuple[str, str] = ("", ""), bvh: BVHConfig = EMBREE, device: str = "cpu",
 ) -> CompositionProblem:
     """Normalize base, accessory and region (face indices (R,) into ``base.faces``) and build their BVHs.
 
     ``material`` is the example's accessory material (text, numbers or None), kept for Step 4;
     ``texts`` = (accessory text, base text), the labels the VLM agents get.
-    ``bvh``: which BVH backend answers the queries (``conf/bvh``).
+    ``bvh``: which BVH backend answers the queries (``conf/bvh``); ``device``: the torch device of the
+    stages' tensors (a resolved name, :func:`meshon.core.device.resolve_device`).
     """
     region_faces = np.asarray(region_faces, dtype=np.int64)
     region_tris = base.faces[region_faces]
@@ -112,6 +113,7 @@ def build_problem(
         accessory_text=texts[0],
         base_text=texts[1],
         bvh=bvh,
+        device=device,
     )
 
 

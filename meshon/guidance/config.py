@@ -8,6 +8,7 @@ accessory and the region that the cameras look at).
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from meshon.core.device import check_device_name
 from meshon.core.errors import require, switch
 
 
@@ -38,7 +39,7 @@ class SDSConfig:
     albedo: tuple[float, float]  # grey level of (accessory, base)
     ambient: float  # share of light independent of the normal
     background: float  # grey level of empty pixels
-    device: Literal["auto", "cpu", "cuda"]  # where the model runs (auto: cuda when available)
+    device: str  # where the model runs: auto (cuda when torch sees one) | cpu | cuda | cuda:<n> (default: ${device})
     half_precision: bool  # float16 model on CUDA (always float32 on the CPU)
     seed: int  # views, timesteps and noise
 
@@ -62,6 +63,7 @@ class SDSConfig:
         cross = (up[1] * front[2] - up[2] * front[1], up[2] * front[0] - up[0] * front[2],
                  up[0] * front[1] - up[1] * front[0])
         require(any(abs(c) > 1e-9 for c in cross), f"step4.sds.front {list(front)} must not be parallel to up {list(up)}")
+        check_device_name(self.device, "step4.sds.device")
         require(self.margin > 0 and self.base_margin > 0, "step4.sds.margin and base_margin must be positive")
         require(0 <= self.ambient <= 1, f"step4.sds.ambient must lie in [0, 1], got {self.ambient}")
         require("{" not in self.prompt.replace("{base}", "").replace("{accessory}", ""),

@@ -20,6 +20,7 @@ from typing import Any
 
 import torch
 
+from meshon.core import device as devices
 from meshon.guidance.config import SDSConfig
 from meshon.guidance.weights import ModelUnavailable, how_to_provide, locate
 
@@ -29,11 +30,11 @@ SKIPPED = ("safety_checker", "feature_extractor", "watermarker")  # pipeline par
 
 
 def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ModelUnavailable("step4.sds.device=cuda, but torch sees no CUDA device here (use auto or cpu)")
-    return torch.device(name)
+    """The model's device (``step4.sds.device``); a CUDA device torch does not see makes the model unavailable."""
+    try:
+        return devices.resolve_device(name, "step4.sds.device")
+    except devices.DeviceUnavailable as error:
+        raise ModelUnavailable(str(error)) from None
 
 
 def load_pipeline(cfg: SDSConfig, device: torch.device, dtype: torch.dtype) -> Any:

@@ -53,11 +53,13 @@ def loadable(model: str, device: str) -> Path:
     folder = locate(model)
     if importlib.util.find_spec("diffusers") is None:
         raise ModelUnavailable("step4.sds needs the diffusers package: pip install 'meshon[sds]'")
-    if device == "cuda":
-        import torch
+    if device.startswith("cuda"):
+        from meshon.core.device import DeviceUnavailable, resolve_device
 
-        if not torch.cuda.is_available():
-            raise ModelUnavailable("step4.sds.device=cuda, but torch sees no CUDA device here (use auto or cpu)")
+        try:
+            resolve_device(device, "step4.sds.device")
+        except DeviceUnavailable as error:
+            raise ModelUnavailable(str(error)) from None
     return folder
 
 

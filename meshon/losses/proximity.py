@@ -15,6 +15,7 @@ from typing import TypeVar
 import numpy as np
 import torch
 
+from meshon.core.device import on_device, to_numpy
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.bounds import bounding_sphere
 
@@ -45,7 +46,8 @@ def fill_far(n: int, ids: np.ndarray, values: ArrayT, threshold: float | None) -
     """Length-n squared distances: ``values`` at ``ids``, l^2 elsewhere (inf without a threshold)."""
     far = float("inf") if threshold is None else threshold**2
     if isinstance(values, torch.Tensor):
-        return torch.full((n,), far, dtype=values.dtype).index_put((torch.as_tensor(ids),), values)
+        out = torch.full((n,), far, dtype=values.dtype, device=values.device)
+        return out.index_put((torch.as_tensor(ids, device=values.device),), values)
     out = np.full(n, far)
     out[ids] = values
     return out
@@ -78,9 +80,9 @@ class RegionSurface:
 
     def squared_distances(self, x: torch.Tensor, threshold: float | None) -> torch.Tensor:
         """d(x_i, M_h)^2 (N,) of points x (N, 3), differentiable in x; l^2 where provably beyond l (not searched)."""
-        xd = x.detach().numpy()
+        xd = to_numpy(x)
         ids = self.candidates(xd, threshold)
-        nearest = torch.as_tensor(self.nearest(xd[ids]), dtype=x.dtype)
+        nearest = on_device(self.nearest(xd[ids]), x)
         return fill_far(len(x), ids, ((x[ids] - nearest) ** 2).sum(-1), threshold)
 
     def squared_distances_array(self, x: np.ndarray, threshold: float | None) -> np.ndarray:

@@ -66,7 +66,8 @@ def balancing_stiffness(distances: RigidDistances, params: PoseParameters, cfg: 
     (cfg.proximity_weight * proximity_loss(*distances.proximity_terms(params), cfg.proximity_threshold)).backward()
     pull = float(torch.linalg.norm(params.translation.grad))
     params.zero_grad()
-    half = torch.tensor(cfg.balance_distance * cfg.barrier_h, dtype=torch.float64, requires_grad=True)
+    half = torch.tensor(cfg.balance_distance * cfg.barrier_h, dtype=torch.float64, requires_grad=True,
+                        device=distances.problem.device)
     (force,) = torch.autograd.grad(barrier(half, cfg.barrier_h), half)
     return pull / max(abs(float(force)), 1e-30)
 
@@ -135,7 +136,7 @@ class _Finetune:
                                                                      ("loss", "proximity", "barrier", "step", "stiffness")})
 
     def __post_init__(self) -> None:
-        self.all_local = torch.as_tensor(self.problem.accessory_vertices)
+        self.all_local = torch.as_tensor(self.problem.accessory_vertices, device=self.problem.device)
         self.optimizer = make_optimizer(self.params, self.cfg.lr_rotation, self.cfg.lr_translation, self.cfg.lr_scale)
 
     def objective(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -211,7 +212,7 @@ def finetune_one(problem: CompositionProblem, pose: Pose, cfg: Step3Config, prog
     if test.intersects(pose):
         raise IntersectingStart("step3: the start pose intersects the base (Step 3 needs Step 2's free pose)")
     distances = RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
-    params = PoseParameters(pose)
+    params = PoseParameters(pose, problem.device)
     kappa = cfg.barrier_weight
     if cfg.adaptive_stiffness:
         kappa = max(kappa, balancing_stiffness(distances, params, cfg))

@@ -9,6 +9,7 @@ Both sides of L_p go through :mod:`meshon.losses.proximity`, as in Step 4.
 import numpy as np
 import torch
 
+from meshon.core.device import on_device
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.bounds import bounding_sphere
@@ -33,11 +34,12 @@ class RigidDistances:
         self.threshold = threshold  # l: entries provably beyond it are not searched (their value is l^2)
         self.region = RegionSurface(problem)
         self.acc_local = problem.accessory_vertices[acc_ids]  # (Na, 3)
-        self.acc_local_t = torch.as_tensor(self.acc_local)
-        self.all_local_t = torch.as_tensor(problem.accessory_vertices)  # (Va, 3)
-        self.faces_t = torch.as_tensor(problem.accessory_faces)
+        device = problem.device
+        self.acc_local_t = torch.as_tensor(self.acc_local, device=device)
+        self.all_local_t = torch.as_tensor(problem.accessory_vertices, device=device)  # (Va, 3)
+        self.faces_t = torch.as_tensor(problem.accessory_faces, device=device)
         self.region_points = problem.region_points[region_ids]  # (Nr, 3)
-        self.region_points_t = torch.as_tensor(self.region_points)
+        self.region_points_t = torch.as_tensor(self.region_points, device=device)
         self.acc_tris = problem.accessory_vertices[problem.accessory_faces]  # (Fa, 3, 3)
         self.acc_sphere = bounding_sphere(problem.accessory_vertices)  # local frame
 
@@ -65,7 +67,7 @@ class RigidDistances:
         rids = self._region_candidates(pose)
         face, bary = self.problem.accessory_bvh.closest(pose.inverse_apply(self.region_points[rids]))
         near_sq = squared_to_surface(self.region_points_t[rids], params.transform(self.all_local_t), self.faces_t,
-                                     torch.as_tensor(face), torch.as_tensor(bary))
+                                     on_device(face, self.faces_t), on_device(bary, self.all_local_t))
         return acc_sq, fill_far(len(self.region_points), rids, near_sq, self.threshold)
 
     def squared_terms(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:

@@ -1,8 +1,11 @@
 """The optimizable scaled rigid pose of Steps 1 and 3: the paper's 6D rotation, a translation and a log-scale."""
 
+from typing import Any
+
 import numpy as np
 import torch
 
+from meshon.core.device import CPU, Device, on_device, to_numpy
 from meshon.core.pose import Pose
 from meshon.core.rotation import matrix_to_rotation_6d, rotation_6d_to_matrix
 
@@ -10,11 +13,14 @@ from meshon.core.rotation import matrix_to_rotation_6d, rotation_6d_to_matrix
 class PoseParameters(torch.nn.Module):
     """Optimizable pose: 6D rotation, translation and log-scale (scale stays positive)."""
 
-    def __init__(self, pose: Pose) -> None:
+    def __init__(self, pose: Pose, device: Device = CPU) -> None:
         super().__init__()
-        self.rotation_6d = torch.nn.Parameter(torch.tensor(matrix_to_rotation_6d(pose.rotation), dtype=torch.float64))
-        self.translation = torch.nn.Parameter(torch.tensor(pose.translation, dtype=torch.float64))
-        self.log_scale = torch.nn.Parameter(torch.tensor(np.log(pose.scale), dtype=torch.float64))
+        def parameter(value: Any) -> torch.nn.Parameter:
+            return torch.nn.Parameter(torch.tensor(value, dtype=torch.float64, device=device))
+
+        self.rotation_6d = parameter(matrix_to_rotation_6d(pose.rotation))
+        self.translation = parameter(pose.translation)
+        self.log_scale = parameter(float(np.log(pose.scale)))
 
     def rotation(self) -> torch.Tensor:
         return rotation_6d_to_matrix(self.rotation_6d)  # (3, 3)
@@ -43,11 +49,11 @@ class PoseParameters(torch.nn.Module):
         """The pose of a parameter state (6D rotation, translation, log-scale)."""
         rotation_6d, translation, log_scale = state
         with torch.no_grad():
-            return Pose(rotation_6d_to_matrix(rotation_6d).numpy().copy(), translation.numpy().copy(),
+            return Pose(to_numpy(rotation_6d_to_matrix(rotation_6d)).copy(), to_numpy(translation).copy(),
                         float(log_scale.exp()))
 
     def load(self, pose: Pose) -> None:
         with torch.no_grad():
-            self.rotation_6d.copy_(torch.as_tensor(matrix_to_rotation_6d(pose.rotation)))
-            self.translation.copy_(torch.as_tensor(pose.translation))
+            self.rotation_6d.copy_(on_device(np.asarray(matrix_to_rotation_6d(pose.rotation)), self.rotation_6d))
+            self.translation.copy_(on_device(pose.translation, self.translation))
             self.log_scale.fill_(float(np.log(pose.scale)))

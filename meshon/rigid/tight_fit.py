@@ -47,7 +47,7 @@ def descend(pose: Pose, iterations: int, lrs: tuple[float, float, float], thresh
 
     Returns the pose with the lowest L_p seen, that L_p and L_p per iteration.
     """
-    params = PoseParameters(pose)
+    params = PoseParameters(pose, distances.problem.device)
     optimizer = make_optimizer(params, *lrs)
     losses: list[float] = []
     best = (float("inf"), pose)

@@ -28,12 +28,11 @@ def views() -> list[np.ndarray]:
 
 
 def config(clip=None, iqa=None, vqa=None, prompts=("quality",)) -> dict:
-    """conf/evaluation's semantic section with the given model refs (None: disabled)."""
-    import yaml
+    """conf/evaluation's semantic section, composed as the benchmark composes it, with the given model refs
+    (None: disabled)."""
+    from tests.conftest import compose_config
 
-    from tests.conftest import REPO
-
-    semantic = yaml.safe_load((REPO / "conf" / "evaluation" / "default.yaml").read_text())["semantic"]
+    semantic = compose_config(name="benchmark")["evaluation"]["semantic"]
     semantic["clip"]["model"] = None if clip is None else str(clip)
     semantic["clip_iqa"].update(model=None if iqa is None else str(iqa), prompts=list(prompts))
     semantic["vqa"]["model"] = None if vqa is None else str(vqa)

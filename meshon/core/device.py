@@ -1,0 +1,70 @@
+"""Where a run's tensors live (the top-level ``device`` setting), and the crossings between them and numpy.
+
+Every stage forms its losses in torch on the problem's device; what only runs on the CPU (the
+Embree BVH, ipctk's barrier and CCD, the Poisson factorization) takes its inputs through
+:func:`to_numpy` and hands its outputs back with :func:`on_device`. ``auto`` picks CUDA when
+torch sees a GPU and falls back to the CPU otherwise; an explicit ``cuda`` without one is an error.
+torch is imported only when a device is resolved or a tensor crosses (a cached run never does).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, TypeAlias
+
+from meshon.core.errors import require
+
+if TYPE_CHECKING:
+    import numpy as np
+    import torch
+
+DEVICE_NAMES = ("auto", "cpu", "cuda")  # or cuda:<n>
+CPU = "cpu"
+Device: TypeAlias = "torch.device | str"  # what torch's ``device=`` takes (a problem carries the resolved name)
+
+
+def check_device_name(name: str, key: str = "device") -> None:
+    """``name`` is one of auto, cpu, cuda, cuda:<n> (``key``: the setting, for the message)."""
+    require(name in DEVICE_NAMES or (name.startswith("cuda:") and name[5:].isdigit()),
+            f"{key} must be auto, cpu, cuda or cuda:<n>, got {name!r}")
+
+
+class DeviceUnavailable(RuntimeError):
+    """A CUDA device was asked for and torch sees none (or not that one)."""
+
+
+def resolve_device(name: str, key: str = "device") -> torch.device:
+    """The torch device of a setting: ``auto`` -> CUDA when torch sees a GPU, else the CPU."""
+    import torch
+
+    check_device_name(name, key)
+    if name == "auto":
+        return torch.device("cuda:0" if torch.cuda.is_available() else "cpu")
+    device = torch.device(name)
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise DeviceUnavailable(f"{key}={name}, but torch sees no CUDA device here (use auto or cpu)")
+        if (device.index or 0) >= torch.cuda.device_count():
+            raise DeviceUnavailable(f"{key}={name}, but torch sees {torch.cuda.device_count()} CUDA device(s)")
+    return device
+
+
+def describe(name: str, device: torch.device) -> str:
+    """For the log: which device runs the tensors, and why when ``auto`` fell back to the CPU."""
+    if name == "auto" and device.type == "cpu":
+        return "cpu (device=auto: torch sees no CUDA device)"
+    return str(device)
+
+
+def to_numpy(t: torch.Tensor) -> np.ndarray:
+    """A detached host copy (a view on the CPU) of a tensor on any device."""
+    return t.detach().cpu().numpy()
+
+
+def on_device(array: np.ndarray, like: torch.Tensor) -> torch.Tensor:
+    """``array`` as a tensor on ``like``'s device, in ``like``'s dtype when floating (integers stay integers)."""
+    import numpy as np
+    import torch
+
+    a = np.asarray(array)
+    dtype = like.dtype if np.issubdtype(a.dtype, np.floating) else None
+    return torch.as_tensor(a, dtype=dtype, device=like.device)
