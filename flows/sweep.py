@@ -14,20 +14,23 @@ for a compose job its one result). A sweep in which a job failed ends with exit 
 the summary is written.
 """
 
+from __future__ import annotations
+
 import argparse
 import json
 import logging
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 import yaml
 from hydra.experimental.callback import Callback
 
 from evaluation.names import SUMMARY
-from evaluation.tables import markdown
 from flows.command import FAILED
 from meshon.io.atomic import atomic_write, write_text
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 log = logging.getLogger("meshon.flows")
 
@@ -48,6 +51,8 @@ def _overrides(job: Path) -> dict[str, Any]:
 
 
 def _job_rows(job: Path) -> tuple[pd.DataFrame, str]:
+    import pandas as pd  # only when a sweep is aggregated (every run loads this callback)
+
     """A job's result rows and its status (``ok`` or ``failed: <reason>``)."""
     if (job / FAILED).is_file():
         reason = json.loads((job / FAILED).read_text())["reason"]
@@ -65,6 +70,10 @@ def _jobs(sweep_dir: Path) -> list[Path]:
 
 def aggregate_sweep(sweep_dir: str | Path, method: str = "ours") -> pd.DataFrame:
     """Concatenate the jobs' results under ``sweep_dir`` and summarize ``method`` per job."""
+    import pandas as pd
+
+    from evaluation.tables import markdown
+
     sweep_dir = Path(sweep_dir)
     jobs = _jobs(sweep_dir)
     if not jobs:

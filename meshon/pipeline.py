@@ -45,7 +45,7 @@ class StageSpec:
 
     def make_config(self, section: Mapping[str, Any]) -> Any:
         """The stage's config dataclass from its (plain) config section."""
-        return self.load()[1](**section)
+        return import_path(self.config)(**section)  # the config's module only: checking a config imports no solver
 
 
 class Upstream(Protocol):

@@ -34,7 +34,6 @@ from meshon.core.errors import InputError
 from meshon.core.mesh import TriangleMesh
 from meshon.deform.config import check_material
 from meshon.io.assets import external_assets
-from meshon.io.mesh import load_mesh
 from meshon.io.region import RegionSpec, parse_region, select_region
 
 log = logging.getLogger(__name__)
@@ -214,6 +213,8 @@ def load_example(root: str | Path) -> Example:
 
 def load_spec(spec: ExampleSpec) -> Example:
     """Load both meshes of a spec and select its region."""
+    from meshon.io.mesh import load_mesh  # trimesh: not for reading specs (a cached run reads only those)
+
     base = load_mesh(spec.base_mesh)
     accessory = load_mesh(spec.accessory_mesh)
     region = select_region(spec.region, base, str(spec.root / EXAMPLE_FILE))

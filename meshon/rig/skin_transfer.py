@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshon.geometry.bvh import TriangleBVH
 from meshon.io.gltf import FLOAT, UNSIGNED_SHORT, Document
 from meshon.io.gltf_scene import Instance, primitive_of, scene_roots, skin_influences, vertex_transforms, world_matrices
 from meshon.rig.config import PER_SET
@@ -70,6 +69,8 @@ def transfer(base_vertices: np.ndarray, base_faces: np.ndarray, base: Influences
     the accessory moves by one transform and never bends."""
     if not 1 <= max_influences <= PER_SET:
         raise ValueError(f"max_influences must be 1..{PER_SET} (one JOINTS_0/WEIGHTS_0 set), got {max_influences}")
+    from meshon.geometry.bvh import TriangleBVH  # Open3D: only when a rig is bound (scene.glb imports this module)
+
     bvh = TriangleBVH(base_vertices, base_faces)
     face, bary = bvh.closest(points)  # (N,), (N, 3)
     corners = base_faces[face]  # (N, 3)

@@ -151,3 +151,18 @@ def test_a_unet_that_predicts_the_true_noise_or_v_gives_zero_sds(cfg, tiny_sd, p
     assert float(prior.sds(images, torch.Generator().manual_seed(5)).detach()) < 1e-6
     prior.v_prediction = not prior.v_prediction  # read as the other parametrization: a real, wrong gradient
     assert float(prior.sds(images, torch.Generator().manual_seed(5)).detach()) > 1e-2
+
+
+def test_guided_step4_makes_its_tensors_on_the_problems_device(cfg, tiny_sd, ring):
+    # the trap of tests/meshon/test_device.py (torch's default device on 'meta'), with SDS: the renders,
+    # the prior's inputs and the linear model must all be made on the problem's (and the model's) device
+    problem, pose = ring
+    short = {**cfg["step4"], "iterations": 4, "settle_iterations": 2}
+    guided = Step4Config(**{**short, "sds": sds_config(cfg, tiny_sd, weight=1.0e-5, enabled=True).__dict__})
+    guidance = SDSGuidance(problem, guided.sds, DiffusionPrior(guided.sds, "a finger wearing a ring"))  # loaded first
+    torch.set_default_device("meta")
+    try:
+        result = elastic_deform(problem, StageStart(pose), guided, guidance=guidance)
+    finally:
+        torch.set_default_device(None)
+    assert result.metrics["sds"] is True and len(result.history["sds"]) > 0 and min(result.history["sds"]) > 0
