@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import httpx
+from flows.runtime.prefect_server import wait_for_api
 
 REPO = Path(__file__).resolve().parent.parent
 SERVER_START_S = 120.0  # a cold server on a loaded 2-core machine
@@ -55,14 +55,8 @@ def start_server(home: Path) -> tuple[subprocess.Popen, str]:
     server = subprocess.Popen([sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1",
                                "--port", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}/api"
-    deadline = time.monotonic() + SERVER_START_S
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"{url}/health", timeout=1.0).status_code == 200:
-                return server, url
-        except httpx.TransportError:
-            pass
-        time.sleep(0.2)
+    if wait_for_api(url, SERVER_START_S, alive=lambda: server.poll() is None):
+        return server, url
     server.kill()
     raise RuntimeError(f"prefect server start did not answer within {SERVER_START_S} s")
 

@@ -3,7 +3,6 @@
 from dataclasses import dataclass
 from typing import Any
 
-from meshon.core.device import check_device_name
 from meshon.render.config import RenderConfig
 
 
@@ -29,13 +28,10 @@ class VQAConfig:
 @dataclass(frozen=True)
 class SemanticConfig:
     enabled: bool
-    device: str  # auto | cpu | cuda | cuda:<n> (default: the run's ``device``)
+    device: str  # auto | cpu | cuda | cuda:<n> (default: the run's ``device``; checked by flows/validate.py)
     clip: ClipConfig
     clip_iqa: ClipIQAConfig
     vqa: VQAConfig
-
-    def __post_init__(self) -> None:
-        check_device_name(self.device, "evaluation.semantic.device")
 
 
 @dataclass(frozen=True)

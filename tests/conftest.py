@@ -5,7 +5,6 @@ import functools
 import os
 import shutil
 import tempfile
-import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -88,20 +87,13 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 @pytest.fixture(scope="session")
 def prefect_server():
     """The run's Prefect server (see :func:`pytest_configure`), once it answers; the API of every flow test."""
-    import httpx
     from prefect.settings import PREFECT_API_URL, temporary_settings
 
+    from flows.runtime.prefect_server import wait_for_api
+
     url = os.environ[SHARED_SERVER]
-    deadline = time.monotonic() + SERVER_STARTUP_SECONDS
-    while True:
-        try:
-            if httpx.get(f"{url}/health", timeout=1.0).status_code == 200:
-                break
-        except httpx.TransportError:
-            pass
-        if time.monotonic() > deadline:
-            pytest.fail(f"the test run's Prefect server at {url} did not answer within {SERVER_STARTUP_SECONDS} s")
-        time.sleep(0.1)
+    if not wait_for_api(url, SERVER_STARTUP_SECONDS):
+        pytest.fail(f"the test run's Prefect server at {url} did not answer within {SERVER_STARTUP_SECONDS} s")
     with temporary_settings({PREFECT_API_URL: url}):
         yield
 

@@ -37,6 +37,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -100,20 +101,7 @@ class EarlyServer:
 
     def wait_healthy(self, timeout: float) -> bool:
         """Poll ``/health`` until it answers 200, the process dies or ``timeout`` seconds pass."""
-        import httpx
-
-        deadline = time.monotonic() + timeout
-        with httpx.Client(timeout=POLL_TIMEOUT_SECONDS) as client:
-            while time.monotonic() < deadline:
-                if self.process is None or self.process.poll() is not None:
-                    return False
-                try:
-                    if client.get(f"{self.api_url}/health").status_code == 200:
-                        return True
-                except httpx.TransportError:
-                    pass
-                time.sleep(POLL_SECONDS)
-        return False
+        return wait_for_api(self.api_url, timeout, alive=lambda: self.process is not None and self.process.poll() is None)
 
     def log_tail(self) -> str:
         """The end of the server's output (for error messages)."""
@@ -139,6 +127,24 @@ class EarlyServer:
         self.log_file.close()
         if died is None and not keep_log:
             Path(self.log_file.name).unlink(missing_ok=True)
+
+
+def wait_for_api(api_url: str, timeout: float, alive: Callable[[], bool] = lambda: True) -> bool:
+    """Poll a Prefect API's ``/health`` until it answers 200 (True), ``alive()`` turns false or ``timeout`` passes."""
+    import httpx
+
+    deadline = time.monotonic() + timeout
+    with httpx.Client(timeout=POLL_TIMEOUT_SECONDS) as client:
+        while time.monotonic() < deadline:
+            if not alive():
+                return False
+            try:
+                if client.get(f"{api_url}/health").status_code == 200:
+                    return True
+            except httpx.TransportError:
+                pass
+            time.sleep(POLL_SECONDS)
+    return False
 
 
 def _no_flow_in_this_process(argv: list[str]) -> bool:

@@ -20,21 +20,12 @@ from typing import Any
 
 import torch
 
-from meshon.core import device as devices
 from meshon.guidance.config import SDSConfig
-from meshon.guidance.weights import ModelUnavailable, how_to_provide, locate
+from meshon.guidance.weights import ModelUnavailable, how_to_provide, locate, model_device
 
 log = logging.getLogger(__name__)
 
 SKIPPED = ("safety_checker", "feature_extractor", "watermarker")  # pipeline parts SDS never uses: not loaded
-
-
-def resolve_device(name: str) -> torch.device:
-    """The model's device (``step4.sds.device``); a CUDA device torch does not see makes the model unavailable."""
-    try:
-        return devices.resolve_device(name, "step4.sds.device")
-    except devices.DeviceUnavailable as error:
-        raise ModelUnavailable(str(error)) from None
 
 
 def load_pipeline(cfg: SDSConfig, device: torch.device, dtype: torch.dtype) -> Any:
@@ -65,7 +56,7 @@ class DiffusionPrior:
 
     def __init__(self, cfg: SDSConfig, prompt: str) -> None:
         self.cfg, self.prompt = cfg, prompt
-        self.device = resolve_device(cfg.device)
+        self.device = model_device(cfg.device)
         self.dtype = torch.float16 if self.device.type == "cuda" and cfg.half_precision else torch.float32
         pipe = load_pipeline(cfg, self.device, self.dtype)
         self.pipeline_class = type(pipe).__name__

@@ -8,6 +8,10 @@ cheap, so validation and cache keys use them; loading is :mod:`meshon.guidance.p
 import hashlib
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import torch
 
 INDEX = "model_index.json"
 
@@ -54,13 +58,18 @@ def loadable(model: str, device: str) -> Path:
     if importlib.util.find_spec("diffusers") is None:
         raise ModelUnavailable("step4.sds needs the diffusers package: pip install 'meshon[sds]'")
     if device.startswith("cuda"):
-        from meshon.core.device import DeviceUnavailable, resolve_device
-
-        try:
-            resolve_device(device, "step4.sds.device")
-        except DeviceUnavailable as error:
-            raise ModelUnavailable(str(error)) from None
+        model_device(device)
     return folder
+
+
+def model_device(name: str) -> "torch.device":
+    """The model's device (``step4.sds.device``); a CUDA device torch does not see makes the model unavailable."""
+    from meshon.core.device import DeviceUnavailable, resolve_device
+
+    try:
+        return resolve_device(name, "step4.sds.device")
+    except DeviceUnavailable as error:
+        raise ModelUnavailable(str(error)) from None
 
 
 def fingerprint(folder: Path) -> str:
