@@ -9,6 +9,9 @@ convergence_tol: 2.0e-6      # converged: the loss fell by less than this fracti
 convergence_window: 10
 memory: 10                   # L-BFGS pairs kept
 step_size: 0.005             # a first step (no curvature known yet) moves no vertex farther than this, region units
+trust_radius: 0.01           # no step proposes to move a vertex farther than this, region units (about h): CCD then sweeps
+                             # only nearby primitives (a whole L-BFGS proposal can sweep a band through itself), and the
+                             # step bound cuts little of it
 armijo: 1.0e-4               # sufficient decrease of the line search (c1)
 settle_iterations: 50        # then: the base barrier's stiffness decays geometrically so contacts close in (as Step 3)
 settle_stiffness: 1.0e-3     # overall decay factor of kappa in the settle phase

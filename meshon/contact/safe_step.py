@@ -50,6 +50,21 @@ class PathCheck(Protocol):
         ...
 
 
+def collision_free_fraction(start: np.ndarray, end: np.ndarray, checks: Sequence[PathCheck]) -> float:
+    """Largest t in [0, 1] with the straight motion start -> start + t (end - start) free for every check.
+
+    The checks run in turn, each on the part of the motion the ones before it left: a check that
+    cut the step (the base's, when the accessory is in contact) leaves a short motion, which the
+    next (self-contact) often proves free without a broad phase.
+    """
+    t = 1.0
+    for check in checks:
+        if t <= 0.0:
+            break
+        t *= check.stepsize(start, start + t * (end - start))
+    return t
+
+
 def safe_step(start: np.ndarray, candidates: StepCandidates, checks: Sequence[PathCheck], max_backtracks: int,
               ccd_fraction: float = 1.0) -> float:
     """The accepted fraction alpha of the proposed step (0: rejected); see the module docstring.
@@ -59,7 +74,7 @@ def safe_step(start: np.ndarray, candidates: StepCandidates, checks: Sequence[Pa
     """
     alpha = 1.0
     if checks and candidates.straight:
-        t = min(check.stepsize(start, candidates.positions(1.0)) for check in checks)
+        t = collision_free_fraction(start, candidates.positions(1.0), checks)
         alpha = 1.0 if t >= 1.0 else ccd_fraction * t
     for _ in range(max_backtracks + 1):
         path_free = candidates.straight or all(check.step_is_free(start, candidates.positions(alpha))

@@ -31,6 +31,7 @@ class Step4Config:
     convergence_window: int
     memory: int  # L-BFGS pairs kept
     step_size: float  # a first step (no curvature known yet) moves no vertex farther than this, region units
+    trust_radius: float  # no step proposes to move a vertex farther than this, region units
     armijo: float  # sufficient decrease of the line search (c1)
     settle_iterations: int  # then: the base barrier's stiffness decays geometrically so contacts close in (as Step 3)
     settle_stiffness: float  # kappa is multiplied by this over the settle phase
@@ -59,7 +60,7 @@ class Step4Config:
     def __post_init__(self) -> None:
         if isinstance(self.sds, dict):
             object.__setattr__(self, "sds", SDSConfig(**self.sds))
-        for name in ("convergence_tol", "step_size", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
+        for name in ("convergence_tol", "step_size", "trust_radius", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
             require(getattr(self, name) > 0, f"step4.{name} must be positive, got {getattr(self, name)}")
         require(0 < self.settle_stiffness <= 1, f"step4.settle_stiffness must lie in (0, 1], got {self.settle_stiffness}")
         for name in ("iterations", "settle_iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness",

@@ -64,7 +64,7 @@ from meshon.deform.config import Step4Config
 from meshon.deform.lbfgs import LBFGSMemory
 from meshon.deform.materials import Material, resolve_material
 from meshon.deform.neo_hookean import RestShape, lame_parameters, neo_hookean, strain_statistics
-from meshon.deform.poisson import PoissonSystem, poisson_solve
+from meshon.deform.poisson import PoissonSystem
 from meshon.geometry.accessory import DeformedAccessory
 from meshon.geometry.intersection import IntersectionTest
 from meshon.geometry.normalize import deformed_problem
@@ -159,9 +159,18 @@ class ElasticObjective:
                 + cfg.barrier_weight * terms["self_contact"] + cfg.elastic_weight * (terms["elastic"] + terms["bending"]))
         return loss + cfg.sds.weight * terms["sds"] if "sds" in terms else loss
 
-    def value(self, x: np.ndarray) -> float:
-        with torch.no_grad():
-            return float(self.total(self.terms(torch.as_tensor(x, device=self.device))))
+    def trial(self, x: np.ndarray) -> "Trial":
+        """The terms at shape x (V, 3) on a leaf that keeps their graph: the loss there, and its gradient
+        later if the step is taken."""
+        leaf = torch.tensor(x, requires_grad=True, device=self.device)
+        return Trial(x, leaf, self.terms(leaf))
+
+
+class Trial:
+    """One shape x (V, 3) the loss was evaluated at: its terms, differentiable in the vertices ``leaf``."""
+
+    def __init__(self, x: np.ndarray, leaf: torch.Tensor, terms: dict[str, torch.Tensor]) -> None:
+        self.x, self.leaf, self.terms = x, leaf, terms
 
 
 class LineSearchStep:
@@ -177,6 +186,7 @@ class LineSearchStep:
     def __init__(self, run: "ElasticRun", dx: np.ndarray, slope: float) -> None:
         self.run, self.dx, self.slope = run, dx, slope  # slope: g'd < 0
         self.values: dict[float, float] = {}
+        self.trials: dict[float, Trial] = {}  # the loss evaluated at each alpha tried: the accepted one's is reused
 
     def positions(self, alpha: float) -> np.ndarray:
         return self.run.x + alpha * self.dx
@@ -189,8 +199,9 @@ class LineSearchStep:
             return False
         if run.objective.self_contact is not None and run.objective.self_contact.intersects(x):
             return False
-        value = run.objective.value(x)
-        self.values[alpha] = value
+        trial = run.objective.trial(x)
+        value = float(run.objective.total(trial.terms).detach())
+        self.trials[alpha], self.values[alpha] = trial, value
         return value <= run.loss + run.cfg.armijo * alpha * self.slope
 
     def backtrack(self, alpha: float) -> float:
@@ -234,23 +245,28 @@ class ElasticRun:
         stiffness = 2.0 * self.cfg.elastic_weight * (mu + lam) * areas + PRECONDITIONER_FLOOR
         return np.repeat(1.0 / stiffness, 9)
 
-    def evaluate(self, resample: bool = True) -> None:
-        """Loss, its terms and its gradient in J at the current Jacobians (with SDS: a fresh sample at this shape
-        unless ``resample`` is false, when only a deterministic weight changed)."""
-        if self.guided and (resample or self.objective.sds_model is None):
-            self.objective.sample_sds(self.x)
-        j = torch.tensor(self.jacobians, requires_grad=True, device=self.problem.device)
-        x = poisson_solve(j, self.system, known=self.x)
-        terms = self.objective.terms(x)
-        loss = self.objective.total(terms)
+    def evaluate(self, resample: bool = True, trial: Trial | None = None) -> None:
+        """Loss, its terms and its gradient in J at the current shape (with SDS: a fresh sample at this shape
+        unless ``resample`` is false, when only a deterministic weight changed).
+
+        ``trial``: the line search's evaluation at this very shape, whose terms are reused. The gradient
+        in J is the Poisson solve's adjoint applied to the gradient in the vertices (X = P(J), linear).
+        """
+        objective = self.objective
+        if self.guided and (resample or objective.sds_model is None):
+            objective.sample_sds(self.x)
+        if trial is None or trial.x is not self.x:
+            trial = objective.trial(self.x)
+        terms = dict(trial.terms)
         sds_gradient: np.ndarray | float = 0.0
-        if "sds" in terms:
-            (g,) = torch.autograd.grad(self.cfg.sds.weight * terms["sds"], j, retain_graph=True)
-            sds_gradient = to_numpy(g).reshape(-1)
-        loss.backward()
+        if objective.sds_model is not None:  # the linear model of L_SDS drawn at this shape
+            anchor, value, slope = objective.sds_model
+            terms["sds"] = value + (slope * (trial.leaf - anchor)).sum()
+            sds_gradient = self.system.solve_adjoint(to_numpy(self.cfg.sds.weight * slope)).reshape(-1)
+        loss = objective.total(terms)
+        (grad_x,) = torch.autograd.grad(loss, trial.leaf)  # (V, 3)
         self.loss, self.terms = float(loss.detach()), {k: float(v.detach()) for k, v in terms.items()}
-        assert j.grad is not None
-        self.gradient = to_numpy(j.grad).reshape(-1).copy()
+        self.gradient = self.system.solve_adjoint(to_numpy(grad_x)).reshape(-1)  # (9F,) d loss / d J
         self.curvature_gradient = self.gradient - sds_gradient  # L-BFGS pairs: the deterministic terms only
 
     def checks(self) -> list[PathCheck]:
@@ -275,11 +291,13 @@ class ElasticRun:
         if len(self.memory) == 0:  # no curvature yet: the first step moves a vertex by at most step_size
             scale = cfg.step_size / max(float(np.abs(dx).max()), 1e-300)
             direction, dx, slope = direction * scale, dx * scale, slope * scale
-        if self.guided:  # the linear model of L_SDS holds near x_k only: a trust region
-            move = float(np.linalg.norm(dx, axis=1).max())
-            if move > cfg.sds.trust_radius:
-                scale = cfg.sds.trust_radius / move
-                direction, dx, slope = direction * scale, dx * scale, slope * scale
+        # a trust region: the CCD below sweeps only what this step can reach, and with SDS its linear model
+        # (drawn at x_k) holds near x_k only
+        radius = min(cfg.trust_radius, cfg.sds.trust_radius) if self.guided else cfg.trust_radius
+        move = float(np.linalg.norm(dx, axis=1).max())
+        if move > radius:
+            scale = radius / move
+            direction, dx, slope = direction * scale, dx * scale, slope * scale
         candidates = LineSearchStep(self, dx, slope)
         alpha = safe_step(self.x, candidates, self.checks(), cfg.max_backtracks, cfg.ccd_fraction)
         if alpha == 0.0:
@@ -290,8 +308,9 @@ class ElasticRun:
             return 0.0
         old_gradient = self.curvature_gradient
         self.jacobians = self.jacobians + alpha * direction.reshape(self.jacobians.shape)
-        self.x = self.system.solve(self.jacobians)
-        self.evaluate()
+        trial = candidates.trials[alpha]
+        self.x = trial.x  # the shape the CCD and the exact tests certified (= P(J) up to rounding)
+        self.evaluate(trial=trial)
         self.memory.push(alpha * direction, self.curvature_gradient - old_gradient)
         self.moved = float(alpha * np.linalg.norm(dx, axis=1).max())
         return alpha

@@ -116,3 +116,16 @@ def test_a_felt_ring_converges_to_the_same_fit_from_a_start_perturbed_by_1e12(cf
     assert abs(runs[0].metrics["volume_change"]) <= 0.05 and not runs[0].metrics["kept_start"]
     before = pose_metrics(problem, pose)["region_gap_median"]
     assert pose_metrics(deformed_problem(problem, runs[0].vertices), Pose.identity())["region_gap_median"] < before
+
+
+def test_no_step_moves_a_vertex_farther_than_the_trust_radius(cfg):
+    """The trust region bounds every proposal (and so what CCD must sweep); without it the soft ring's steps are longer."""
+    problem, pose = _loose_ring()
+    problem = replace(problem, accessory_material={"E": 1e3, "nu": 0.3})
+    short = {**cfg["step4"], "iterations": 15, "settle_iterations": 0}
+    moves = {}
+    for radius in (1e-3, 1.0):
+        result = elastic_deform(problem, StageStart(pose), Step4Config(**{**short, "trust_radius": radius}))
+        moves[radius] = max(result.history["move"])  # largest vertex move of an accepted step, region units
+    assert moves[1e-3] <= 1e-3 * (1 + 1e-9)
+    assert moves[1.0] > 2e-3  # the cap binds: unbounded, some step moves a vertex farther
