@@ -48,7 +48,8 @@ def main() -> None:
     report = {
         "seconds": seconds,
         "iterations": args.iterations,
-        "seconds_per_iteration": seconds / args.iterations,
+        "iterations_run": result.metrics["iterations"],  # the requested ones + the settle phase (fewer if converged)
+        "seconds_per_iteration": seconds / max(result.metrics["iterations"], 1),
         "sizes": {"accessory_vertices": len(problem.accessory_vertices), "accessory_faces": len(problem.accessory_faces),
                   "base_faces": len(problem.base_faces), "region_faces": len(problem.region_faces)},
         "intersection_free": after["intersection_free"],
