@@ -31,13 +31,20 @@ def _stage_summary(record: dict, cached: bool) -> dict:
 PREVIEW = "preview.png"
 
 
+def kept_output(store: Path, kind: str, key: str, cfg: dict | None, suffix: str) -> Path:
+    """Where an output that depends only on the final result ``key`` (and ``cfg``) is kept in the store:
+    made once, then copied into every output folder (a cached run re-makes none of them)."""
+    digest = hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()[:8]
+    return store / kind / f"{key}-{digest}{suffix}"
+
+
 def write_preview(base, fitted_vertices: np.ndarray, faces: np.ndarray, cfg: dict, key: str, store: Path,
                   dst: Path) -> None:
     """``preview.png``: the composition from ``cfg["views"]`` views in a grid, framed on the fitted accessory.
 
-    Rendered once per final result (kept in ``<store>/previews/<key>.png``), then copied.
+    Rendered once per final result (kept in ``<store>/previews/``), then copied.
     """
-    kept = store / "previews" / f"{key}-{hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()[:8]}.png"
+    kept = kept_output(store, "previews", key, cfg, ".png")
     if not kept.is_file():
         from meshon.io.images import save_png
         from meshon.render.config import RenderConfig
@@ -127,9 +134,18 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
     copy_assets(loaded.accessory.path, out)  # an OBJ's material library and textures, beside it
     acc = loaded.accessory
     fitted = fitted_vertices(final, acc.vertices)
-    write_composition(loaded.base, fitted, acc.faces, out / "composition.ply")
+    # the outputs kept in the store are named by the result's key and content (a result recomputed after its
+    # artifacts were deleted gets its own)
+    result = f"{final['key']}-{hashlib.sha256(np.ascontiguousarray(fitted).tobytes()).hexdigest()[:8]}"
+    if store is None:
+        write_composition(loaded.base, fitted, acc.faces, out / "composition.ply")
+    else:
+        kept = kept_output(Path(store), "compositions", result, None, ".ply")
+        if not kept.is_file():
+            write_composition(loaded.base, fitted, acc.faces, kept)
+        copy_file(kept, out / "composition.ply")
     if preview is not None and store is not None:
-        write_preview(loaded.base, fitted, acc.faces, preview, final["key"], Path(store), out / PREVIEW)
+        write_preview(loaded.base, fitted, acc.faces, preview, result, Path(store), out / PREVIEW)
     write_json(
         out / "transform.json",
         {
@@ -145,7 +161,15 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
 
         placement = Placement(acc.path.stem, acc.path, out / f"fitted_accessory{suffix}", np.asarray(final["matrix"]),
                               is_rigid(final))
-        scene = write_scene_glb(loaded.base.path, [placement], rig, out / SCENE)
+        if store is None:
+            scene = write_scene_glb(loaded.base.path, [placement], rig, out / SCENE)
+        else:  # the scene and its motion check, made once per final result and rig config
+            kept = kept_output(Path(store), "scenes_glb", result, rig, ".glb")
+            report = kept.with_suffix(".json")
+            if not (kept.is_file() and report.is_file()):
+                write_json(report, write_scene_glb(loaded.base.path, [placement], rig, kept))
+            copy_file(kept, out / SCENE)
+            scene = json.loads(report.read_text())
     metrics = {
         "overall": {
             **{k: final["metrics"][k] for k in POSE_METRICS},

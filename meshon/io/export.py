@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import trimesh
 
 from meshon.core.mesh import TriangleMesh
 from meshon.io.atomic import atomic_write
@@ -79,6 +78,8 @@ def write_fitted_accessory(accessory: TriangleMesh, matrix: np.ndarray, dst: str
         doc = read_document(src)
         place(doc, matrix, FIT_NODE)
         return doc.write(dst)
+    import trimesh
+
     loaded = trimesh.load(str(src), process=False)
     loaded.apply_transform(matrix)
     return _export(loaded, dst, src.suffix.lower())
@@ -111,6 +112,8 @@ def write_deformed_accessory(accessory: TriangleMesh, vertices: np.ndarray, dst:
     src, dst = Path(accessory.path), Path(dst)
     if len(vertices) != len(accessory.vertices):
         raise ValueError(f"{src}: {len(accessory.vertices)} vertices, {len(vertices)} positions given")
+    import trimesh  # imported where used (~1 s): a cached run writes none of these files
+
     if src.suffix.lower() == ".obj":
         normals = trimesh.Trimesh(vertices, accessory.faces, process=False).vertex_normals
         _rewrite_obj(src, dst, vertices, None, np.asarray(normals))
@@ -131,6 +134,8 @@ def write_composition(base: TriangleMesh, acc_vertices: np.ndarray, acc_faces: n
     colors = np.vstack(
         [np.tile([180, 180, 180, 255], (len(base.faces), 1)), np.tile([235, 120, 30, 255], (len(acc_faces), 1))]
     ).astype(np.uint8)
+    import trimesh
+
     mesh = trimesh.Trimesh(vertices, faces, face_colors=colors, process=False)
     atomic_write(dst, lambda p: mesh.export(str(p), file_type="ply"))
     return Path(dst)

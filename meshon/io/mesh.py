@@ -12,7 +12,6 @@ import logging
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from meshon.core.errors import InputError
 from meshon.core.mesh import TriangleMesh, face_areas
@@ -45,6 +44,8 @@ def _parse_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _load_with_trimesh(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh  # only for formats other than OBJ and glTF (an import of ~1 s)
+
     loaded = trimesh.load(str(path), process=False)
     if isinstance(loaded, trimesh.Scene):
         loaded = loaded.to_geometry() if hasattr(loaded, "to_geometry") else loaded.dump(concatenate=True)

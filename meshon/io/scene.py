@@ -12,7 +12,6 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
-import trimesh
 import yaml
 
 from meshon.io.atomic import atomic_directory
@@ -55,6 +54,8 @@ def derived_example(spec: ExampleSpec, previous: list[tuple[np.ndarray, np.ndarr
     try:
         with atomic_directory(folder) as tmp:
             if previous:
+                import trimesh  # only when a scene's example is first made (an import of ~1 s)
+
                 vertices, faces = joined_base(base.vertices, base.faces, previous)
                 trimesh.Trimesh(vertices, faces, process=False).export(str(tmp / JOINED_BASE))
                 base_entry["mesh"] = JOINED_BASE

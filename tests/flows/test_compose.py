@@ -55,11 +55,20 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     transform = json.loads((out1 / "transform.json").read_text())
     assert set(transform["stages"]) == set(ALL) and transform["deformed"] is True
 
+    # composition.ply and scene.glb are made once per final result, kept in the store, then copied
+    kept = {name: list((tmp_path / "store" / kind).glob(f"*{Path(name).suffix}"))
+            for name, kind in (("composition.ply", "compositions"), ("scene.glb", "scenes_glb"))}
+    assert all(len(paths) == 1 for paths in kept.values()), kept
+    made = {name: paths[0].stat().st_mtime_ns for name, paths in kept.items()}
+
     out2 = tmp_path / "run2"
     run_compose(example, config(tmp_path), out2)
     assert all(stage_cached(out2).values())
     assert (out2 / "fitted_accessory.obj").read_text() == (out1 / "fitted_accessory.obj").read_text()
     assert (out2 / "preview.png").read_bytes() == (out1 / "preview.png").read_bytes()  # kept in the store
+    for name, paths in kept.items():
+        assert paths[0].stat().st_mtime_ns == made[name]  # not made again
+        assert (out2 / name).read_bytes() == (out1 / name).read_bytes() == paths[0].read_bytes()
 
     out3 = tmp_path / "run3"
     run_compose(example, config(tmp_path, "step3.iterations=20"), out3)
