@@ -31,7 +31,10 @@ continuous collision step bounds of ipctk (against the base, and of the accessor
 are exact for it: the safe-step acceptor (:mod:`meshon.contact.safe_step`) cuts the step to a
 fraction of the collision-free step size, then the new shape must pass the exact crossing tests
 (base and self) and the line search's sufficient decrease, else the step is halved. Every
-accepted iterate is thus intersection-free along the whole path.
+accepted iterate is thus intersection-free along the whole path. A trust region
+(``trust_radius``) bounds every proposal's largest vertex move, so CCD sweeps only what a step
+can reach; the accepted shape is the certified one, and its line-search evaluation gives the
+next gradient (the Poisson solve's adjoint of the gradient in the vertices).
 
 Convergence: the loss falls by less than ``convergence_tol`` (relative) over
 ``convergence_window`` iterations, or no step can be taken; ``iterations`` caps the count (and,
