@@ -113,7 +113,8 @@ def compose_scene(specs: list[ExampleSpec], cfg: dict, out: Path, store: str, ti
                         "region_gap_median": metrics["overall"]["region_gap_median"],
                         "all_cached": metrics["overall"]["all_cached"], "stages_cached": sum(cached.values())})
         log.info("scene: %s fitted (%s)", name, "cached" if all(cached.values()) else "ran")
-    return export_scene(str(specs[0].base_mesh), summary, str(out), time.perf_counter() - tic, cfg["rig"])
+    return export_scene(str(specs[0].base_mesh), summary, str(out), time.perf_counter() - tic, cfg["rig"],
+                        cfg["preview"], store)
 
 
 def run_compose(example_dir: Path, cfg: dict, output_dir: Path, server: EarlyServer | None = None) -> dict:

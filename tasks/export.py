@@ -38,9 +38,10 @@ def kept_output(store: Path, kind: str, key: str, cfg: dict | None, suffix: str)
     return store / kind / f"{key}-{digest}{suffix}"
 
 
-def write_preview(base, fitted_vertices: np.ndarray, faces: np.ndarray, cfg: dict, key: str, store: Path,
+def write_preview(base, accessories: list[tuple[np.ndarray, np.ndarray]], cfg: dict, key: str, store: Path,
                   dst: Path) -> None:
-    """``preview.png``: the composition from ``cfg["views"]`` views in a grid, framed on the fitted accessory.
+    """``preview.png``: the composition from ``cfg["views"]`` views in a grid, framed on the fitted accessories
+    [(vertices (V, 3), faces (F, 3)), ...].
 
     Rendered once per final result (kept in ``<store>/previews/``), then copied.
     """
@@ -52,8 +53,7 @@ def write_preview(base, fitted_vertices: np.ndarray, faces: np.ndarray, cfg: dic
 
         render = RenderConfig(**{**cfg, "up": tuple(cfg["up"]), "front": tuple(cfg["front"]),
                                  "albedo": tuple(cfg["albedo"])})
-        views = render_views([(base.vertices, base.faces), (fitted_vertices, faces)], render,
-                             frame=bounding_sphere([(fitted_vertices, faces)]))
+        views = render_views([(base.vertices, base.faces), *accessories], render, frame=bounding_sphere(accessories))
         columns = int(np.ceil(np.sqrt(len(views))))
         blank = np.full_like(views[0], 255)
         views += [blank] * (-len(views) % columns)
@@ -145,7 +145,7 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
             write_composition(loaded.base, fitted, acc.faces, kept)
         copy_file(kept, out / "composition.ply")
     if preview is not None and store is not None:
-        write_preview(loaded.base, fitted, acc.faces, preview, result, Path(store), out / PREVIEW)
+        write_preview(loaded.base, [(fitted, acc.faces)], preview, result, Path(store), out / PREVIEW)
     write_json(
         out / "transform.json",
         {
@@ -188,10 +188,12 @@ def export_outputs(example: dict, records: dict[str, dict], cached: dict[str, bo
 
 
 @task(name="export_scene")
-def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, seconds: float, rig: dict) -> dict:
+def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, seconds: float, rig: dict,
+                 preview: dict | None = None, store: str | None = None) -> dict:
     """A scene's ``scene.glb`` (the base's file with every fitted accessory's file in it, :mod:`meshon.rig.assemble`)
     and ``metrics.json``: each accessory's own result, an independent exact check of every pair
-    (accessory-base and accessory-accessory) and, on a rigged base, the motion check."""
+    (accessory-base and accessory-accessory) and, on a rigged base, the motion check; ``preview.png``
+    and ``viewer.html`` of the whole scene (every accessory on the base)."""
     from evaluation.independent_check import ipc_intersects
     from meshon.rig.assemble import Placement
 
@@ -220,4 +222,27 @@ def export_scene(base_mesh: str, accessories: list[dict], output_dir: str, secon
         "rig": scene,
     }
     write_json(out / "metrics.json", metrics)
+    shown = [(acc.vertices, acc.faces) for acc in fitted]
+    if preview is not None and store is not None:
+        digest = hashlib.sha256(b"".join(np.ascontiguousarray(v, np.float64).tobytes() for v, _ in shown)).hexdigest()
+        write_preview(base, shown, preview, f"scene-{digest[:20]}", Path(store), out / PREVIEW)
+    write_scene_viewer(base, [a["name"] for a in accessories], shown, metrics, out / VIEWER)
     return metrics
+
+
+def write_scene_viewer(base, names: list[str], accessories: list[tuple[np.ndarray, np.ndarray]], metrics: dict,
+                       dst: Path) -> None:
+    """``viewer.html`` of a scene: the base and every fitted accessory together (one stage), the pair checks."""
+    try:
+        three = load_three(THREE)
+    except ViewerAssetsMissing as error:
+        log.warning("%s not written: %s", VIEWER, error)
+        return
+    offsets = np.cumsum([0] + [len(v) for v, _ in accessories])
+    vertices = np.concatenate([v for v, _ in accessories])  # (sum Va, 3)
+    faces = np.concatenate([f + offsets[k] for k, (_, f) in enumerate(accessories)])
+    shown = {"intersection_free": metrics["overall"]["intersection_free"],
+             **{f"{p['a']} / {p['b']} intersecting": p["intersecting"] for p in metrics["pairs"]}}
+    page = viewer_html(f"{', '.join(names)} on {base.path.name}", base.vertices, base.faces, np.zeros(0, np.int64),
+                       faces, [StageView("scene", vertices, shown)], metrics["overall"], three)
+    atomic_write(dst, lambda p: p.write_text(page, encoding="utf-8"))

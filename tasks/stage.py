@@ -131,7 +131,7 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
     accessory = loaded.accessory
     fitted = f"fitted_accessory{accessory.path.suffix.lower()}"
     vertices_file = None
-    if result.vertices is None:
+    if result.vertices is None or result.metrics.get("kept_start"):  # rigid (Step 4 that kept Step 3's shape too)
         metrics = pose_metrics(problem, result.pose)
         # a rigid stage changes the accessory's volume only through its scale (relative to the stage's start)
         metrics["volume_change"] = (result.pose.scale / start.pose.scale) ** 3 - 1.0 if start.pose else 0.0

@@ -4,13 +4,20 @@ defaults:
   - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
   - _self_
 
-iterations: 1500             # cap on the L-BFGS iterations (it stops earlier when converged: the felt hat needs ~800)
+iterations: 1500             # cap on the iterations (it stops earlier when converged: Newton needs ~130 on the felt hat and the leather band)
 convergence_tol: 2.0e-6      # converged: the loss fell by less than this fraction over convergence_window iterations (1e-5 stops the felt hat ~0.1% of the base diagonal short)
 convergence_window: 10
-memory: 10                   # L-BFGS pairs kept
+solver: auto                 # the step's direction: newton (IPC's projected Newton in the vertices, meshon/deform/newton.py)
+                             # | lbfgs (L-BFGS in J: crawls where a stiff shell meets a weak pull)
+                             # | auto: newton for E <= newton_max_young, lbfgs above (Step 4 barely moves plastics and
+                             # metals, and Newton's linearized rigid turns of a stiff part sweep it through its own
+                             # near-touching parts: glasses' hinges 1e-9 apart, which CCD then resolves at great cost)
+newton_max_young: 1.0e+6     # auto: the stiffest material Newton takes (wood; fabrics, felts, leather, rubber, paper below)
+newton_damping: 1.0e-10      # newton: this times the mean diagonal of the elastic Hessian is added to its diagonal (1e-6 slows the band 40x)
+memory: 10                   # L-BFGS pairs kept (solver=lbfgs)
 step_size: 0.005             # a first step (no curvature known yet) moves no vertex farther than this, region units
 trust_radius: 0.01           # no step proposes to move a vertex farther than this, region units (about h): CCD then sweeps
-                             # only nearby primitives (a whole L-BFGS proposal can sweep a band through itself), and the
+                             # only nearby primitives (a whole proposal can sweep a band through itself), and the
                              # step bound cuts little of it
 armijo: 1.0e-4               # sufficient decrease of the line search (c1)
 settle_iterations: 50        # then: the base barrier's stiffness decays geometrically so contacts close in (as Step 3)

@@ -15,6 +15,7 @@ from typing import Any
 
 import ipctk
 import numpy as np
+import scipy.sparse as sp
 import torch
 
 from meshon.core.device import on_device, to_numpy
@@ -77,6 +78,18 @@ class IPCBarrier:
         value = float(self.potential(collisions, self.local.mesh, vertices))
         grad = np.asarray(self.potential.gradient(collisions, self.local.mesh, vertices)).reshape(-1, 3)
         return value, self.local.accessory_gradient(grad, len(x))
+
+    def hessian(self, x: np.ndarray, surface: AccessorySurface) -> sp.csr_matrix:
+        """The barrier's Hessian (3V, 3V) in the accessory vertices x (V, 3), vertex-major, projected to PSD."""
+        vertices, collisions = self._collisions(x, surface)
+        n = 3 * len(x)
+        if len(collisions) == 0:
+            return sp.csr_matrix((n, n))
+        full = self.potential.hessian(collisions, self.local.mesh, vertices, ipctk.PSDProjectionMethod.CLAMP)
+        first = 3 * self.local.n_base  # the base's vertices come first and do not move
+        block = full[first:, first:].tocoo()
+        dofs = (3 * self.local.acc_ids[:, None] + np.arange(3)).ravel()  # local accessory dof -> global
+        return sp.csr_matrix((block.data, (dofs[block.row], dofs[block.col])), shape=(n, n))
 
     def __call__(self, x: torch.Tensor, surface: AccessorySurface) -> torch.Tensor:
         """Differentiable barrier of accessory vertices x (V, 3)."""

@@ -18,6 +18,7 @@ from typing import Any
 
 import ipctk
 import numpy as np
+import scipy.sparse as sp
 import torch
 
 from meshon.contact.ccd import motion_is_free, narrow_phase
@@ -79,6 +80,13 @@ class SelfContact:
             return 0.0, np.zeros_like(x)
         value = float(self.potential(collisions, self.mesh, vertices))
         return value, np.asarray(self.potential.gradient(collisions, self.mesh, vertices)).reshape(-1, 3)
+
+    def hessian(self, x: np.ndarray) -> sp.csr_matrix:
+        """The barrier's Hessian (3V, 3V) at x (V, 3), vertex-major, projected to PSD."""
+        vertices, collisions = self._collisions(x, self.h)
+        if len(collisions) == 0:
+            return sp.csr_matrix((3 * len(x), 3 * len(x)))
+        return sp.csr_matrix(self.potential.hessian(collisions, self.mesh, vertices, ipctk.PSDProjectionMethod.CLAMP))
 
     def __call__(self, x: torch.Tensor, surface: Any = None) -> torch.Tensor:
         """Differentiable self-contact barrier of the accessory's vertices x (V, 3)."""

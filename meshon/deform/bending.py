@@ -36,14 +36,25 @@ def hinges(faces: np.ndarray) -> np.ndarray:
     return np.column_stack([first[:, 0], first[:, 1], first[:, 2], second[:, 2]])
 
 
+def hinge_terms(corners: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(sin theta, cos theta) (...,) of the angle between the two face normals of hinges (..., 4, 3) = (i, j, k, l)."""
+    xi, xj, xk, xl = corners.unbind(-2)
+    e = xj - xi
+    n1 = torch.linalg.cross(e, xk - xi, dim=-1)  # face (i, j, k)
+    n2 = torch.linalg.cross(xl - xi, e, dim=-1)  # face (j, i, l), oriented like face 1 when consistent
+    scale = (n1.norm(dim=-1) * n2.norm(dim=-1)).clamp_min(1e-30)
+    sin = (torch.linalg.cross(n1, n2, dim=-1) * e).sum(-1) / (scale * e.norm(dim=-1).clamp_min(1e-30))
+    return sin, (n1 * n2).sum(-1) / scale
+
+
+def angle_change(sin: torch.Tensor, cos: torch.Tensor, sin0: torch.Tensor, cos0: torch.Tensor) -> torch.Tensor:
+    """theta - theta^0 on the circle, from the sines and cosines of both."""
+    return torch.atan2(sin * cos0 - cos * sin0, cos * cos0 + sin * sin0)
+
+
 def _dihedral_terms(x: torch.Tensor, hinge: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(sin theta, cos theta) (H,) of the angle between the two face normals of each hinge."""
-    xi, xj, xk, xl = x[hinge.reshape(-1)].reshape(-1, 4, 3).unbind(1)
-    e = xj - xi
-    n1 = torch.linalg.cross(e, xk - xi)  # face (i, j, k)
-    n2 = torch.linalg.cross(xl - xi, e)  # face (j, i, l), oriented like face 1 when consistent
-    scale = (n1.norm(dim=1) * n2.norm(dim=1)).clamp_min(1e-30)
-    return (torch.linalg.cross(n1, n2) * e).sum(1) / (scale * e.norm(dim=1).clamp_min(1e-30)), (n1 * n2).sum(1) / scale
+    return hinge_terms(x[hinge.reshape(-1)].reshape(-1, 4, 3))
 
 
 class BendingRest:
@@ -64,13 +75,16 @@ class BendingRest:
 
 def dihedral_change(x: torch.Tensor, rest: BendingRest) -> torch.Tensor:
     """theta_e - theta_e^0 (H,) in radians, on the circle, of deformed vertices x (V, 3)."""
-    sin, cos = _dihedral_terms(x, rest.hinge)
-    return torch.atan2(sin * rest.cos0 - cos * rest.sin0, cos * rest.cos0 + sin * rest.sin0)
+    return angle_change(*_dihedral_terms(x, rest.hinge), rest.sin0, rest.cos0)
 
 
 def bending_energy(x: torch.Tensor, rest: BendingRest, young: float, poisson: float, thickness: float) -> torch.Tensor:
     """E t^2 / (24 (1 - nu^2)) * sum_e w_e (theta_e - theta_e^0)^2 of deformed vertices x (V, 3)."""
     if len(rest.hinge) == 0 or thickness == 0:
         return x.sum() * 0.0
-    rigidity = young * thickness**2 / (24.0 * (1.0 - poisson**2))
-    return rigidity * (rest.weight * dihedral_change(x, rest) ** 2).sum()
+    return bending_rigidity(young, poisson, thickness) * (rest.weight * dihedral_change(x, rest) ** 2).sum()
+
+
+def bending_rigidity(young: float, poisson: float, thickness: float) -> float:
+    """E t^2 / (24 (1 - nu^2)): the factor of the bending energy (per unit thickness)."""
+    return young * thickness**2 / (24.0 * (1.0 - poisson**2))

@@ -29,6 +29,9 @@ class Step4Config:
     iterations: int  # cap on the L-BFGS iterations
     convergence_tol: float  # converged when the loss fell by less than this (relative) over convergence_window iterations
     convergence_window: int
+    solver: Literal["auto", "newton", "lbfgs"]  # the step's direction: projected Newton (IPC's) or L-BFGS in J
+    newton_max_young: float  # auto: Newton for materials with E up to this, L-BFGS above
+    newton_damping: float  # Newton: this times the elastic Hessian's mean diagonal is added to its diagonal
     memory: int  # L-BFGS pairs kept
     step_size: float  # a first step (no curvature known yet) moves no vertex farther than this, region units
     trust_radius: float  # no step proposes to move a vertex farther than this, region units
@@ -60,11 +63,11 @@ class Step4Config:
     def __post_init__(self) -> None:
         if isinstance(self.sds, dict):
             object.__setattr__(self, "sds", SDSConfig(**self.sds))
-        for name in ("convergence_tol", "step_size", "trust_radius", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
+        for name in ("convergence_tol", "step_size", "trust_radius", "newton_max_young", "proximity_threshold", "barrier_h", "min_separation", "min_young"):
             require(getattr(self, name) > 0, f"step4.{name} must be positive, got {getattr(self, name)}")
         require(0 < self.settle_stiffness <= 1, f"step4.settle_stiffness must lie in (0, 1], got {self.settle_stiffness}")
         for name in ("iterations", "settle_iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness",
-                     "max_backtracks", "area_floor"):
+                     "max_backtracks", "area_floor", "newton_damping"):
             require(getattr(self, name) >= 0, f"step4.{name} must be >= 0, got {getattr(self, name)}")
         require(self.rebuild_every >= 1, f"step4.rebuild_every must be at least 1, got {self.rebuild_every}")
         require(self.convergence_window >= 1 and self.memory >= 1,

@@ -5,13 +5,19 @@ shape); vertices come from the Poisson solve X = P(J) (:mod:`meshon.deform.poiss
 
     L = w_p L_p(X) + kappa (L_IPC(X) + L_self(X)) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
 
-is minimized by L-BFGS in J with a line search, until it converges. L_SDS (``step4.sds``,
+is minimized in J with a line search, until it converges: along projected Newton directions
+(:mod:`meshon.deform.newton`: the PSD-projected Hessian in the vertices, IPC's solver; a Newton
+step in J's gradient-compatible subspace dJ = grad dX), or by L-BFGS in J, whose steps crawl where
+a stiff shell meets a weak pull. ``solver: auto`` takes Newton for materials up to
+``newton_max_young`` (fabrics to leather) and L-BFGS above (plastics, metals: Step 4 barely moves
+them, and Newton's linearized rigid turns of a stiff part sweep it through its own near-touching
+parts, which CCD then resolves at great cost). L_SDS (``step4.sds``,
 :mod:`meshon.guidance`) is stochastic -- random views, timesteps and noise -- so it enters as its
 linear model at each accepted iterate x_k: L_SDS(x) ~ L_SDS(x_k) + g_k . (x - x_k), with g_k the SDS
 gradient in the vertices of one fresh sample (views batched through the model), trusted within
 ``sds.trust_radius`` (no step moves a vertex farther, region units). The line search
-then sees a deterministic loss, the SDS gradient reaches J through the Poisson solve, the L-BFGS
-curvature pairs come from the deterministic terms only (a linear term has none), and the barrier
+then sees a deterministic loss, the SDS gradient reaches J through the Poisson solve, the Hessian
+(or L-BFGS curvature pairs) comes from the deterministic terms only (a linear term has none), and the barrier
 and CCD bound every step as before: guidance can never push the accessory into the base.
 
 Every term is an integral over the surfaces divided by the accessory's area: L_p the area-weighted masked two-sided
@@ -37,8 +43,10 @@ can reach; the accepted shape is the certified one, and its line-search evaluati
 next gradient (the Poisson solve's adjoint of the gradient in the vertices).
 
 Convergence: the loss falls by less than ``convergence_tol`` (relative) over
-``convergence_window`` iterations, or no step can be taken; ``iterations`` caps the count (and,
-with SDS, is the count: a stochastic loss has no convergence test).
+``convergence_window`` iterations, or no step can be taken, in a window that began with freshly
+rebuilt region -> accessory pairs (else they are rebuilt and the descent goes on: Newton reaches
+the minimum for the pairs held well within the paper's 20 iterations); ``iterations`` caps the
+count (and, with SDS, is the count: a stochastic loss has no convergence test).
 Step 4 never loosens the fit: if its end shape has a higher L_p or a higher median region gap
 than the rest shape (a stiff accessory the barrier pushed off its contacts), the rest shape is
 returned (``kept_start``).
@@ -49,6 +57,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 import torch
 from tqdm import tqdm
 
@@ -67,6 +76,13 @@ from meshon.deform.config import Step4Config
 from meshon.deform.lbfgs import LBFGSMemory
 from meshon.deform.materials import Material, resolve_material
 from meshon.deform.neo_hookean import RestShape, lame_parameters, neo_hookean, strain_statistics
+from meshon.deform.newton import (
+    bending_hessian,
+    neo_hookean_hessian,
+    newton_direction,
+    point_to_region_hessian,
+    region_to_accessory_hessian,
+)
 from meshon.deform.poisson import PoissonSystem
 from meshon.geometry.accessory import DeformedAccessory
 from meshon.geometry.intersection import IntersectionTest
@@ -90,6 +106,13 @@ def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     out = np.zeros(len(vertices))
     np.add.at(out, faces.reshape(-1), np.repeat(face_areas(vertices, faces) / 3.0, 3))
     return out
+
+
+def resolve_solver(cfg: Step4Config, material: Material) -> str:
+    """``step4.solver``; ``auto``: projected Newton for materials up to ``newton_max_young``, L-BFGS above."""
+    if cfg.solver != "auto":
+        return cfg.solver
+    return "newton" if material.young <= cfg.newton_max_young else "lbfgs"
 
 
 def region_gap(problem: CompositionProblem, x: np.ndarray, faces: np.ndarray) -> float:
@@ -148,6 +171,33 @@ class ElasticObjective:
             terms["sds"] = value + (slope * (x - anchor)).sum()  # the linear model of L_SDS at x_k
         return terms
 
+    def hessian(self, x: np.ndarray) -> tuple[sp.csr_matrix, float]:
+        """The loss's PSD-projected Hessian (3V, 3V) in the vertices at x (V, 3) (:mod:`meshon.deform.newton`),
+        and the mean diagonal of its elastic part (the scale of the Newton damping)."""
+        cfg, area, material = self.cfg, self.area, self.material
+        xt = torch.as_tensor(x, device=self.device)
+        elastic = (cfg.elastic_weight / area) * (
+            neo_hookean_hessian(xt, self.shape, self.mu, self.lam)
+            + bending_hessian(xt, self.hinges, material.young, material.poisson, cfg.thickness))
+        total = elastic + cfg.proximity_weight * self.proximity_hessian(x)
+        total = total + (self.stiffness / area) * self.barrier.hessian(x, DeformedAccessory(x, self.faces, self.bvh))
+        if self.self_contact is not None:
+            total = total + (cfg.barrier_weight / area) * self.self_contact.hessian(x)
+        return total.tocsr(), float(elastic.diagonal().mean())
+
+    def proximity_hessian(self, x: np.ndarray) -> sp.csr_matrix:
+        """Gauss-Newton Hessian (3V, 3V) of L_p at x (V, 3): both sides, the region pairs as tracked."""
+        threshold = self.cfg.proximity_threshold
+        ids = self.region.candidates(x, threshold)
+        accessory = point_to_region_hessian(x, self.region.nearest(x[ids]), ids, to_numpy(self.acc_weights), threshold)
+        face, bary = (to_numpy(t) for t in self.pairs)
+        corners = self.faces[face]  # (Nr, 3)
+        on_surface = np.einsum("nk,nkd->nd", bary, x[corners])
+        residual_sq = ((self.region_points_np - on_surface) ** 2).sum(1)
+        region = region_to_accessory_hessian(residual_sq, corners, bary, to_numpy(self.region_weights), threshold,
+                                             len(x))
+        return accessory + region
+
     def sample_sds(self, x: np.ndarray) -> None:
         """A fresh SDS sample at shape x (V, 3): its value and gradient become the linear model of L_SDS."""
         assert self.guidance is not None
@@ -177,7 +227,7 @@ class Trial:
 
 
 class LineSearchStep:
-    """The shapes x + alpha dx of one L-BFGS step (a :class:`~meshon.contact.safe_step.StepCandidates`).
+    """The shapes x + alpha dx of one step (a :class:`~meshon.contact.safe_step.StepCandidates`).
 
     X is affine in J, so a step of J moves every vertex on this straight line. A shape is admissible
     when it crosses neither the base nor itself (the path is CCD-certified, so containment cannot
@@ -219,7 +269,7 @@ class LineSearchStep:
 
 
 class ElasticRun:
-    """The state of one Step-4 run: Jacobians, shape, loss, gradient, L-BFGS memory, history."""
+    """The state of one Step-4 run: Jacobians, shape, loss, gradient, L-BFGS memory (solver=lbfgs), history."""
 
     def __init__(self, problem: CompositionProblem, weld: WeldedMesh, material: Material, cfg: Step4Config,
                  guidance: Guidance | None) -> None:
@@ -231,12 +281,14 @@ class ElasticRun:
         self.jacobians = self.system.jacobians(weld.vertices)  # (F, 3, 3)
         self.x = self.system.solve(self.jacobians)  # (V, 3) = the rest shape (each component keeps its centroid)
         self.memory = LBFGSMemory(cfg.memory, self.preconditioner(material))
+        self.solver = resolve_solver(cfg, material)
         self.guided = self.objective.guidance is not None
         self.history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": [], "move": []}
         if self.guided:
             self.history["sds"] = []
         self.rejected = 0
         self.moved = 0.0
+        self.rebuilt_at = 0  # iteration of the last rebuild of the region -> accessory pairs (0: built at the start)
         self.evaluate()
 
     def preconditioner(self, material: Material) -> np.ndarray:
@@ -269,7 +321,8 @@ class ElasticRun:
         loss = objective.total(terms)
         (grad_x,) = torch.autograd.grad(loss, trial.leaf)  # (V, 3)
         self.loss, self.terms = float(loss.detach()), {k: float(v.detach()) for k, v in terms.items()}
-        self.gradient = self.system.solve_adjoint(to_numpy(grad_x)).reshape(-1)  # (9F,) d loss / d J
+        self.gradient_x = to_numpy(grad_x)  # (V, 3) d loss / d X
+        self.gradient = self.system.solve_adjoint(self.gradient_x).reshape(-1)  # (9F,) d loss / d J
         self.curvature_gradient = self.gradient - sds_gradient  # L-BFGS pairs: the deterministic terms only
 
     def checks(self) -> list[PathCheck]:
@@ -283,15 +336,15 @@ class ElasticRun:
         return checks
 
     def step(self) -> float:
-        """One L-BFGS iteration through the safe-step acceptor; the accepted fraction (0: none)."""
+        """One iteration (Newton or L-BFGS direction) through the safe-step acceptor; the accepted fraction (0: none)."""
         cfg = self.cfg
-        direction = self.memory.direction(self.gradient)  # flat (9F,)
+        direction = self.direction()  # flat (9F,)
         slope = float(self.gradient @ direction)
         if slope >= 0:  # not a descent direction (a stale memory): steepest descent
             self.memory.reset()
             direction, slope = -self.gradient, -float(self.gradient @ self.gradient)
         dx = self.system.solve(self.jacobians + direction.reshape(self.jacobians.shape)) - self.x
-        if len(self.memory) == 0:  # no curvature yet: the first step moves a vertex by at most step_size
+        if self.solver == "lbfgs" and len(self.memory) == 0:  # no curvature yet: a first step of step_size
             scale = cfg.step_size / max(float(np.abs(dx).max()), 1e-300)
             direction, dx, slope = direction * scale, dx * scale, slope * scale
         # a trust region: the CCD below sweeps only what this step can reach, and with SDS its linear model
@@ -317,6 +370,18 @@ class ElasticRun:
         self.memory.push(alpha * direction, self.curvature_gradient - old_gradient)
         self.moved = float(alpha * np.linalg.norm(dx, axis=1).max())
         return alpha
+
+    def direction(self) -> np.ndarray:
+        """The step's direction in J (9F,): projected Newton's dJ = grad dX, or L-BFGS's."""
+        if self.solver == "lbfgs":
+            return self.memory.direction(self.gradient)
+        hessian_matrix, scale = self.objective.hessian(self.x)
+        try:
+            dx = newton_direction(hessian_matrix, self.gradient_x, self.system.labels, self.cfg.newton_damping, scale)
+        except (RuntimeError, np.linalg.LinAlgError) as error:  # a singular Hessian (no elasticity, newton_damping 0): steepest descent
+            log.debug("step4: no Newton direction (%s); steepest descent", error)
+            return -self.gradient
+        return self.system.jacobians(dx).reshape(-1)
 
     def record(self, alpha: float) -> None:
         self.history["loss"].append(self.loss)
@@ -350,8 +415,18 @@ class ElasticRun:
             self.record(alpha)
             stalled = stalled + 1 if alpha == 0.0 else 0
             if stalled >= STALLED_STEPS or (decay is None and self.converged()):
+                if decay is None and not self.rebuilt_recently():
+                    # converged for the pairs held since the last rebuild: re-find them; done once a window
+                    # that began with fresh pairs gains nothing either
+                    self.rebuild()
+                    stalled = 0
+                    continue
                 return True
         return False
+
+    def rebuilt_recently(self) -> bool:
+        """Whether the region -> accessory pairs were rebuilt within the last convergence window."""
+        return self.rebuilt_at >= len(self.history["loss"]) - 1 - self.cfg.convergence_window
 
     def restart_from_rest(self) -> None:
         """Back to the rest shape (Step 3's), its terms evaluated on pairs tracked there."""
@@ -364,6 +439,7 @@ class ElasticRun:
         """Re-find the region -> accessory pairs on the current shape (the L-BFGS memory stays: the loss
         changes little, and its curvature not at all)."""
         self.objective.pairs = self.objective.track(self.x)
+        self.rebuilt_at = len(self.history["loss"])
         self.evaluate(resample=False)
 
 
@@ -399,13 +475,13 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
                     progress)
     run.rebuild()  # the final terms on the final pairs
     iterations = len(run.history["loss"]) - 1
-    kept_start = (run.terms["proximity"] > run.history["proximity"][0]
-                  or region_gap(problem, run.x, weld.faces) > region_gap(problem, weld.vertices, weld.faces))
+    gaps = region_gap(problem, run.x, weld.faces), region_gap(problem, weld.vertices, weld.faces)  # (end, start)
+    kept_start = run.terms["proximity"] > run.history["proximity"][0] or gaps[0] > gaps[1]
     if kept_start:
         # Step 4 exists to tighten the fit: a stiff accessory whose deformation ended looser (the
         # barrier pushed it off what Step 3 settled) returns Step 3's shape unchanged
-        log.info("step4: the deformed shape fits no tighter than Step 3's (L_p %.4g vs %.4g): Step 3's shape is kept",
-                 run.terms["proximity"], run.history["proximity"][0])
+        log.info("step4: the deformed shape fits no tighter than Step 3's (L_p %.4g vs %.4g, region gap median "
+                 "%.4g vs %.4g): Step 3's shape is kept", run.terms["proximity"], run.history["proximity"][0], *gaps)
         run.restart_from_rest()
     vertices = run.x[weld.index]  # (Va, 3) in the file's vertex order
     x = torch.as_tensor(run.x, device=problem.device)
@@ -418,6 +494,7 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
         "converged": converged,
         "rejected_steps": run.rejected,
         "kept_start": kept_start,
+        "solver": run.solver,
         "final_barrier_stiffness": run.objective.stiffness,
         "young": material.young,
         "poisson": material.poisson,
@@ -431,7 +508,7 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
     }
     if run.guided:
         metrics["final_sds"] = run.terms["sds"]
-    log.info("step4: loss %.4g after %d iterations (%s), volume change %+.2f%%, max strain %.3g, %d steps rejected",
-             run.loss, iterations, "converged" if converged else "iteration cap", 100 * metrics["volume_change"],
+    log.info("step4: loss %.4g after %d %s iterations (%s), volume change %+.2f%%, max strain %.3g, %d steps rejected",
+             run.loss, iterations, run.solver, "converged" if converged else "iteration cap", 100 * metrics["volume_change"],
              metrics["strain_max"], run.rejected)
     return StageResult(pose, run.history, metrics, vertices=vertices)

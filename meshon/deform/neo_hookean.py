@@ -57,15 +57,18 @@ class RestShape:
         return ds @ self.dm_inv
 
 
+def density(f: torch.Tensor, mu: float, lam: float) -> torch.Tensor:
+    """psi(F) (...,) of deformation gradients F (..., 3, 2)."""
+    c = f.transpose(-1, -2) @ f  # (..., 2, 2)
+    i1 = c[..., 0, 0] + c[..., 1, 1]
+    det = (c[..., 0, 0] * c[..., 1, 1] - c[..., 0, 1] * c[..., 1, 0]).clamp_min(1e-30)
+    log_j = 0.5 * torch.log(det)
+    return 0.5 * mu * (i1 - 2.0) - mu * log_j + 0.5 * lam * log_j**2
+
+
 def neo_hookean(x: torch.Tensor, rest: RestShape, mu: float, lam: float) -> torch.Tensor:
     """Sum_i A_i psi(F_i): the neo-Hookean energy of deformed vertices x (V, 3)."""
-    f = rest.deformation_gradients(x)
-    c = f.transpose(1, 2) @ f  # (F, 2, 2)
-    i1 = c[:, 0, 0] + c[:, 1, 1]
-    det = (c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] * c[:, 1, 0]).clamp_min(1e-30)
-    log_j = 0.5 * torch.log(det)
-    psi = 0.5 * mu * (i1 - 2.0) - mu * log_j + 0.5 * lam * log_j**2
-    return (rest.areas * psi).sum()
+    return (rest.areas * density(rest.deformation_gradients(x), mu, lam)).sum()
 
 
 def strain_statistics(x: np.ndarray, rest: RestShape) -> dict[str, float]:

@@ -53,7 +53,8 @@ def test_compose_writes_outputs_and_caches(tmp_path):
     assert not ipc_intersects(base.vertices, base.faces, fitted.vertices, fitted.faces)
     assert not vertices_inside(base.vertices, base.faces, fitted.vertices).any()
     transform = json.loads((out1 / "transform.json").read_text())
-    assert set(transform["stages"]) == set(ALL) and transform["deformed"] is True
+    kept_start = json.loads((out1 / "metrics.json").read_text())["stages"]["step4_elastic"]["kept_start"]
+    assert set(transform["stages"]) == set(ALL) and transform["deformed"] is (not kept_start)  # kept: a rigid fit
 
     # composition.ply and scene.glb are made once per final result, kept in the store, then copied
     kept = {name: list((tmp_path / "store" / kind).glob(f"*{Path(name).suffix}"))

@@ -51,6 +51,10 @@ def test_a_beanie_and_glasses_on_one_head_then_earrings_appended(tmp_path):
     for name in names:
         for file in ("metrics.json", "preview.png", "viewer.html", "transform.json"):
             assert (out / "accessories" / name / file).is_file(), (name, file)
+    for file in ("preview.png", "viewer.html"):  # the whole scene to look at, beside scene.glb
+        assert (out / file).is_file(), file
+    page = (out / "viewer.html").read_text()
+    assert f"{names[0]} / {names[1]} intersecting" in page and "http://" not in page and "https://" not in page
     # independent exact checks on the written files: each against the head, and the two against each other
     for acc in fitted:
         assert not ipc_intersects(head.vertices, head.faces, acc.vertices, acc.faces)

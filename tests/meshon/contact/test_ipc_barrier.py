@@ -57,3 +57,28 @@ def test_force_pushes_the_tip_off_with_the_papers_near_contact_strength():
         barrier(dd, h).backward()
         ratios.append(force[0, 2] / -float(dd.grad))
     assert abs(ratios[-1] - 1) < 0.1 and abs(ratios[-1] - 1) < abs(ratios[0] - 1)
+
+
+def test_hessian_matches_finite_differences_of_the_gradient():
+    """The tip 0.4 h above the sheet: ipctk's barrier Hessian in the accessory vertices (the base does not move)
+    against central differences of its gradient along the sheet's normal."""
+    problem, x = _tip_over_a_face(0.0)
+    h = 0.05
+    x = x + np.array([0.0, 0.0, 0.4 * h])
+    potential = IPCBarrier(problem, h, 2 * h)
+    faces = problem.accessory_faces
+
+    def gradient(points: np.ndarray) -> np.ndarray:
+        return potential.value_and_gradient(points, DeformedAccessory(points, faces))[1].reshape(-1)
+
+    hessian = potential.hessian(x, DeformedAccessory(x, faces)).toarray()  # (3V, 3V)
+    assert hessian.shape == (x.size, x.size) and abs(hessian).max() > 0
+    eps = 1e-7
+    normal = np.zeros_like(x)
+    normal[0, 2] = 1.0  # the tip along the sheet's normal: the barrier's own (PSD) direction
+    fd = (gradient(x + eps * normal) - gradient(x - eps * normal)) / (2 * eps)
+    column = hessian @ normal.reshape(-1)
+    assert abs(column[2] - fd[2]) < 1e-4 * abs(fd[2])  # the tip's normal curvature, at the tip's own dof
+    # elsewhere only what ipctk's projection of the whole stencil (base corners included) adds
+    assert np.abs(column - fd).max() < 1e-2 * abs(fd[2])
+    assert np.linalg.eigvalsh(hessian).min() > -1e-9 * abs(hessian).max()  # projected to PSD

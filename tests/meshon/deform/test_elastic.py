@@ -63,6 +63,7 @@ def test_soft_ring_hugs_the_finger_and_a_stiff_one_does_not(cfg):
     soft, stiff = results[1e3], results[1e6]
     assert stiff.metrics["strain_max"] < 0.2 * soft.metrics["strain_max"]
     assert soft.metrics["young"] == 1e3 and soft.metrics["material_source"] == "given numbers"
+    assert soft.metrics["solver"] == "newton"  # solver=auto: projected Newton up to newton_max_young
     before = pose_metrics(problem, pose)["region_gap_median"]
     for result in results.values():
         metrics = pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())
@@ -101,6 +102,7 @@ def test_a_stiff_ring_that_cannot_fit_tighter_keeps_step3s_shape(torus_problem, 
     after = pose_metrics(deformed_problem(torus_problem, result.vertices), Pose.identity())["region_gap_median"]
     assert after <= before + 1e-12
     assert result.metrics["kept_start"] and np.allclose(result.vertices, rest, atol=1e-9)
+    assert result.metrics["solver"] == "lbfgs"  # solver=auto: steel is stiffer than newton_max_young
 
 
 def test_a_felt_ring_converges_to_the_same_fit_from_a_start_perturbed_by_1e12(cfg):
