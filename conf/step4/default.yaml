@@ -9,10 +9,12 @@ convergence_tol: 2.0e-6      # converged: the loss fell by less than this fracti
 convergence_window: 10
 solver: auto                 # the step's direction: newton (IPC's projected Newton in the vertices, meshon/deform/newton.py)
                              # | lbfgs (L-BFGS in J: crawls where a stiff shell meets a weak pull)
-                             # | auto: newton for E <= newton_max_young, lbfgs above (Step 4 barely moves plastics and
+                             # | auto: newton for E <= newton_max_young and <= newton_max_vertices, else lbfgs (Step 4 barely moves plastics and
                              # metals, and Newton's linearized rigid turns of a stiff part sweep it through its own
                              # near-touching parts: glasses' hinges 1e-9 apart, which CCD then resolves at great cost)
 newton_max_young: 1.0e+6     # auto: the stiffest material Newton takes (wood; fabrics, felts, leather, rubber, paper below)
+newton_max_vertices: 4000    # auto: the largest welded accessory Newton takes (SuperLU's factorization of its Hessian:
+                             # 0.2 s at 1903 vertices, 5-12 s at 8646 on 2 cores; L-BFGS above)
 newton_damping: 1.0e-10      # newton: this times the mean diagonal of the elastic Hessian is added to its diagonal (1e-6 slows the band 40x)
 memory: 10                   # L-BFGS pairs kept (solver=lbfgs)
 step_size: 0.005             # a first step (no curvature known yet) moves no vertex farther than this, region units

@@ -31,6 +31,7 @@ class Step4Config:
     convergence_window: int
     solver: Literal["auto", "newton", "lbfgs"]  # the step's direction: projected Newton (IPC's) or L-BFGS in J
     newton_max_young: float  # auto: Newton for materials with E up to this, L-BFGS above
+    newton_max_vertices: int  # auto: Newton for welded accessories of up to this many vertices, L-BFGS above
     newton_damping: float  # Newton: this times the elastic Hessian's mean diagonal is added to its diagonal
     memory: int  # L-BFGS pairs kept
     step_size: float  # a first step (no curvature known yet) moves no vertex farther than this, region units
@@ -67,7 +68,7 @@ class Step4Config:
             require(getattr(self, name) > 0, f"step4.{name} must be positive, got {getattr(self, name)}")
         require(0 < self.settle_stiffness <= 1, f"step4.settle_stiffness must lie in (0, 1], got {self.settle_stiffness}")
         for name in ("iterations", "settle_iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness",
-                     "max_backtracks", "area_floor", "newton_damping"):
+                     "max_backtracks", "area_floor", "newton_damping", "newton_max_vertices"):
             require(getattr(self, name) >= 0, f"step4.{name} must be >= 0, got {getattr(self, name)}")
         require(self.rebuild_every >= 1, f"step4.rebuild_every must be at least 1, got {self.rebuild_every}")
         require(self.convergence_window >= 1 and self.memory >= 1,

@@ -9,7 +9,9 @@ is minimized in J with a line search, until it converges: along projected Newton
 (:mod:`meshon.deform.newton`: the PSD-projected Hessian in the vertices, IPC's solver; a Newton
 step in J's gradient-compatible subspace dJ = grad dX), or by L-BFGS in J, whose steps crawl where
 a stiff shell meets a weak pull. ``solver: auto`` takes Newton for materials up to
-``newton_max_young`` (fabrics to leather) and L-BFGS above (plastics, metals: Step 4 barely moves
+``newton_max_young`` (fabrics to leather) on accessories of up to ``newton_max_vertices`` welded
+vertices (the factorization's fill grows faster than the mesh: 0.2 s for 1903, 5-12 s for 8646),
+and L-BFGS otherwise (plastics, metals: Step 4 barely moves
 them, and Newton's linearized rigid turns of a stiff part sweep it through its own near-touching
 parts, which CCD then resolves at great cost). L_SDS (``step4.sds``,
 :mod:`meshon.guidance`) is stochastic -- random views, timesteps and noise -- so it enters as its
@@ -108,11 +110,13 @@ def vertex_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return out
 
 
-def resolve_solver(cfg: Step4Config, material: Material) -> str:
-    """``step4.solver``; ``auto``: projected Newton for materials up to ``newton_max_young``, L-BFGS above."""
+def resolve_solver(cfg: Step4Config, material: Material, vertices: int) -> str:
+    """``step4.solver``; ``auto``: projected Newton for materials up to ``newton_max_young`` on welded
+    accessories of up to ``newton_max_vertices`` vertices, L-BFGS otherwise."""
     if cfg.solver != "auto":
         return cfg.solver
-    return "newton" if material.young <= cfg.newton_max_young else "lbfgs"
+    small = vertices <= cfg.newton_max_vertices
+    return "newton" if material.young <= cfg.newton_max_young and small else "lbfgs"
 
 
 def region_gap(problem: CompositionProblem, x: np.ndarray, faces: np.ndarray) -> float:
@@ -281,7 +285,7 @@ class ElasticRun:
         self.jacobians = self.system.jacobians(weld.vertices)  # (F, 3, 3)
         self.x = self.system.solve(self.jacobians)  # (V, 3) = the rest shape (each component keeps its centroid)
         self.memory = LBFGSMemory(cfg.memory, self.preconditioner(material))
-        self.solver = resolve_solver(cfg, material)
+        self.solver = resolve_solver(cfg, material, len(weld.vertices))
         self.guided = self.objective.guidance is not None
         self.history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": [], "move": []}
         if self.guided:

@@ -131,3 +131,15 @@ def test_no_step_moves_a_vertex_farther_than_the_trust_radius(cfg):
         moves[radius] = max(result.history["move"])  # largest vertex move of an accepted step, region units
     assert moves[1e-3] <= 1e-3 * (1 + 1e-9)
     assert moves[1.0] > 2e-3  # the cap binds: unbounded, some step moves a vertex farther
+
+
+def test_auto_solver_takes_newton_for_soft_accessories_of_moderate_size_only(cfg):
+    from meshon.deform.elastic import resolve_solver
+    from meshon.deform.materials import Material
+
+    config = Step4Config(**cfg["step4"])  # auto, newton_max_young 1e6, newton_max_vertices 4000
+    leather, steel = Material(5e4, 0.4, "test"), Material(2e8, 0.3, "test")
+    assert resolve_solver(config, leather, 1903) == "newton"
+    assert resolve_solver(config, leather, 8646) == "lbfgs"  # the Hessian's factorization would dominate
+    assert resolve_solver(config, steel, 250) == "lbfgs"
+    assert resolve_solver(replace(config, solver="newton"), steel, 8646) == "newton"  # an explicit choice holds
