@@ -69,7 +69,9 @@ def test_distinct_minima_are_told_apart_up_to_symmetry(torus_problem):
 def test_step1_restarts_keep_the_lowest_minimum_and_list_the_others(torus_problem, torus_chain, cfg):
     start = StageStart(torus_chain["init"].pose)
     plain = tight_fit(torus_problem, start, Step1Config(**{**cfg["step1"], "restart_angle": 0.0}))
-    r1 = tight_fit(torus_problem, start, Step1Config(**{**cfg["step1"], "restart_angle": 1.2}))
+    # restarts turned by 1.2 rad and stopped after 5 iterations stay away from R1 (two of the ring's three
+    # axes are not symmetry axes), whatever the CPU's rounding: the bookkeeping below has new minima to keep
+    r1 = tight_fit(torus_problem, start, Step1Config(**{**cfg["step1"], "restart_angle": 1.2, "restart_iterations": 5}))
     table = r1.details["restarts"]
     assert len(table) == 6
     assert [row["proximity"] for row in table] == sorted(row["proximity"] for row in table)
