@@ -12,7 +12,7 @@ TEST_DEB_PACKAGES := chromium
 THREE_VERSION := 0.170.0
 THREE_DIR := vendor/three
 
-.PHONY: help setup system-deps vendor demo test test-all lint benchmark check-examples check-scenarios bench bench-distance bench-step4 clean
+.PHONY: help setup system-deps vendor demo server server-stop test test-all lint benchmark check-examples check-scenarios bench bench-distance bench-step4 clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
@@ -53,6 +53,12 @@ $(THREE_STAMP):
 
 demo: $(STAMP)  ## fit the MakeHuman fedora on the MakeHuman head; outputs in outputs/demo
 	$(BIN)/python -m flows.compose example=hat_head_makehuman output_dir=outputs/demo
+
+server: $(STAMP)  ## a long-lived Prefect server that every later command uses (fast cached re-runs); stop: make server-stop
+	$(BIN)/python -m flows.server start
+
+server-stop: $(STAMP)  ## stop the server of make server
+	$(BIN)/python -m flows.server stop
 
 test: $(STAMP) lint  ## lint, import layers, type check, then the test suite (CPU, under 10 minutes)
 	$(BIN)/python -m pytest -q -n 2 --dist worksteal

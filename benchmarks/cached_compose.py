@@ -5,8 +5,9 @@
 
 First one run fills a temporary store (every stage computed); then the identical command is timed
 ``--repeat`` times in two ways, alternating: with MeshOn's early temporary server (the default),
-and with ``PREFECT_API_URL`` pointing at a long-lived ``prefect server start`` that this script
-starts once (what the README recommends for many runs). Every timed run must report every stage
+and with a long-lived server that this script starts once with ``python -m flows.server start``
+(what the README recommends for many runs; this version finds it through its record, an older
+checkout through ``PREFECT_API_URL``). Every timed run must report every stage
 cached. ``--previous`` times another checkout (say the last release) the same way in the same
 loop, with its own store, so the two versions are compared in the same machine state.
 """
@@ -22,10 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from flows.runtime.prefect_server import wait_for_api
-
 REPO = Path(__file__).resolve().parent.parent
-SERVER_START_S = 120.0  # a cold server on a loaded 2-core machine
+SERVER_START_S = 240.0  # flows.server start waits up to 180 s for a cold server on a loaded machine
 
 
 def compose(checkout: Path, example: str, store: Path, output: Path, env: dict[str, str]) -> float:
@@ -45,20 +44,23 @@ def all_cached(output: Path) -> bool:
     return all(stage["cached"] for stage in metrics["stages"].values())
 
 
-def start_server(home: Path) -> tuple[subprocess.Popen, str]:
-    """``prefect server start`` on a free local port with its own database; (process, API URL) once healthy."""
+def start_server(home: Path) -> str:
+    """``python -m flows.server start`` (Prefect's background server) with its own ``PREFECT_HOME``; its API URL."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    env = {**os.environ, "PREFECT_HOME": str(home), "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
-           "PREFECT_UI_ENABLED": "false"}
-    server = subprocess.Popen([sys.executable, "-m", "prefect", "server", "start", "--host", "127.0.0.1",
-                               "--port", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}/api"
-    if wait_for_api(url, SERVER_START_S, alive=lambda: server.poll() is None):
-        return server, url
-    server.kill()
-    raise RuntimeError(f"prefect server start did not answer within {SERVER_START_S} s")
+    env = {**os.environ, "PREFECT_HOME": str(home)}
+    env.pop("PREFECT_API_URL", None)
+    run = subprocess.run([sys.executable, "-m", "flows.server", "start", "--port", str(port)], cwd=REPO, env=env,
+                         capture_output=True, text=True, timeout=SERVER_START_S)
+    if run.returncode != 0:
+        raise RuntimeError(f"python -m flows.server start failed:\n{run.stdout}{run.stderr}")
+    return f"http://127.0.0.1:{port}/api"
+
+
+def stop_server(home: Path) -> None:
+    env = {**os.environ, "PREFECT_HOME": str(home)}
+    subprocess.run([sys.executable, "-m", "flows.server", "stop"], cwd=REPO, env=env, capture_output=True, timeout=60)
 
 
 def main() -> None:
@@ -69,18 +71,23 @@ def main() -> None:
     parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "cached_compose.json")
     args = parser.parse_args()
     versions = {"this": REPO, **({"previous": args.previous.resolve()} if args.previous else {})}
-    base_env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
+        base_env = {k: v for k, v in os.environ.items() if k != "PREFECT_API_URL"}
+        base_env["PREFECT_HOME"] = str(root / "early_home")  # not a server the user's own PREFECT_HOME records
         for name, checkout in versions.items():
             seconds = compose(checkout, args.example, root / f"store_{name}", root / f"fill_{name}", base_env)
             print(f"{name}: store filled in {seconds:.1f} s")  # noqa: T201
-        server, url = start_server(root / "server_home")
+        home = root / "server_home"
+        url = start_server(home)
+        # this version finds the server through its record in PREFECT_HOME (as a user's runs do after
+        # `python -m flows.server start`); an older checkout, which has no such command, gets PREFECT_API_URL
+        running = {"this": {**base_env, "PREFECT_HOME": str(home)}, "previous": {**base_env, "PREFECT_API_URL": url}}
         try:
             times: dict[str, list[float]] = {}
             for k in range(args.repeat):
                 for name, checkout in versions.items():
-                    for mode, env in (("early server", base_env), ("running server", {**base_env, "PREFECT_API_URL": url})):
+                    for mode, env in (("early server", base_env), ("running server", running[name])):
                         out = root / f"out_{name}_{mode.split()[0]}_{k}"
                         seconds = compose(checkout, args.example, root / f"store_{name}", out, env)
                         if not all_cached(out):
@@ -88,8 +95,7 @@ def main() -> None:
                         times.setdefault(f"{name}, {mode}", []).append(seconds)
                         print(f"{name}, {mode}: {seconds:.2f} s")  # noqa: T201
         finally:
-            server.terminate()
-            server.wait(timeout=30)
+            stop_server(home)
     rows = {key: {"median_s": statistics.median(v), "min_s": min(v), "max_s": max(v), "runs": v}
             for key, v in times.items()}
     print("| version, Prefect | median s | range s |\n|---|---|---|")  # noqa: T201

@@ -11,6 +11,10 @@ application Prefect launches, with the same command and environment as
 server therefore boots on the second core while torch, trimesh and Hydra import.
 :func:`server_settings` then waits for it and returns the ``PREFECT_API_URL`` that points the flow at it.
 
+A server started by ``python -m flows.server start`` (:mod:`flows.server`), recorded under
+``PREFECT_HOME``, is used instead when it answers: ``PREFECT_API_URL`` is set to it for this
+process and the jobs it starts, and no early server is launched.
+
 Nothing changes when the user has a server of their own (``PREFECT_API_URL``, in the environment
 or the active profile), when ephemeral mode is off, when ``MESHON_EARLY_PREFECT_SERVER=0``, or
 when the early server does not come up: then Prefect's own start-up is used, as before. It is
@@ -40,6 +44,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from flows.runtime.running_server import running_server_url
 
 log = logging.getLogger("meshon.flows")
 
@@ -160,8 +166,14 @@ def start_early(argv: list[str]) -> EarlyServer | None:
 
     ``argv``: the command's arguments (``sys.argv[1:]``). Returns the server's handle, or None.
     """
+    if os.environ.get("PREFECT_API_URL"):
+        return None
+    recorded = running_server_url()  # `python -m flows.server start` ran: use that server, here and in any job
+    if recorded is not None:
+        os.environ["PREFECT_API_URL"] = recorded
+        return None
     opted_out = os.environ.get(OPT_OUT, "1").strip().lower() in ("0", "false", "no", "off")
-    if opted_out or os.environ.get("PREFECT_API_URL") or _no_flow_in_this_process(argv):
+    if opted_out or _no_flow_in_this_process(argv):
         return None
     return EarlyServer()
 
@@ -172,6 +184,8 @@ def server_settings(server: EarlyServer | None) -> dict[Any, str]:
     A server that is not needed (a profile names a server) or that did not come up is stopped.
     """
     if server is None or server.process is None:
+        if os.environ.get("PREFECT_API_URL"):
+            log.info("Prefect API: %s", os.environ["PREFECT_API_URL"])  # the user's, or `flows.server start`'s
         return {}
     from prefect.settings import (
         PREFECT_API_URL,

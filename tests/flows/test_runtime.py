@@ -13,8 +13,10 @@ from flows.runtime.prefect_server import server_settings, start_early
 
 
 @pytest.fixture(autouse=True)
-def no_configured_server():
-    """These tests start servers of their own: not under another test's Prefect server settings."""
+def no_configured_server(monkeypatch, tmp_path):
+    """These tests start servers of their own: not under another test's Prefect server settings, nor under a
+    server that `python -m flows.server start` recorded in the developer's own PREFECT_HOME."""
+    monkeypatch.setenv("PREFECT_HOME", str(tmp_path / "prefect_home"))
     with temporary_settings(restore_defaults={PREFECT_API_URL}):
         yield
 
