@@ -18,6 +18,7 @@ from meshon.geometry.accessory import AccessorySurface
 from meshon.geometry.collision_mesh import LocalCollisionMesh
 
 TIGHT_INCLUSION_MAX_ITERATIONS = 10_000_000  # ipctk's default; the tolerance is what bounds the work
+ADDITIVE_MAX_ITERATIONS = 10_000_000  # ipctk's default
 
 
 def motion_is_free(start: np.ndarray, end: np.ndarray, separation: float, required: float, movers: int) -> bool:
@@ -29,10 +30,18 @@ def motion_is_free(start: np.ndarray, end: np.ndarray, separation: float, requir
     return movers * step < separation - required
 
 
-def narrow_phase(tolerance: float) -> "ipctk.NarrowPhaseCCD":
-    """Tight-Inclusion CCD with this time tolerance: the step bound it returns is conservative (never
-    past a contact) and at most about ``tolerance`` of the step short of it. ipctk's default, 1e-6,
-    can take seconds on faces that approach each other parallel, the common case here."""
+def narrow_phase(tolerance: float, method: str = "tight_inclusion") -> "ipctk.NarrowPhaseCCD":
+    """ipctk's narrow phase ``method``; both return conservative step bounds (never past a contact).
+
+    ``tight_inclusion``: Tight-Inclusion CCD with this time tolerance, at most about ``tolerance`` of
+    the step short of a contact. ipctk's default, 1e-6, can take seconds on faces that approach each
+    other parallel, the common case here. ``additive``: Additive CCD (Li et al. 2023, ipctk's
+    ``AdditiveCCD`` with its defaults: it stops at 0.9 of the time of impact); ``tolerance`` unused.
+    On a soft shell's own pairs (tens of thousands of near-parallel neighbours) it is about 5x faster."""
+    if method == "additive":
+        return ipctk.AdditiveCCD(ADDITIVE_MAX_ITERATIONS)
+    if method != "tight_inclusion":
+        raise ValueError(f"CCD narrow phase must be 'tight_inclusion' or 'additive', got {method!r}")
     return ipctk.TightInclusionCCD(tolerance, TIGHT_INCLUSION_MAX_ITERATIONS)
 
 

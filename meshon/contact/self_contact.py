@@ -32,10 +32,10 @@ class SelfContact:
     """Barrier (a :class:`~meshon.contact.potential.ContactPotential`) and path check of the accessory's own pairs."""
 
     def __init__(self, rest: np.ndarray, faces: np.ndarray, edges: np.ndarray, h: float, min_distance: float,
-                 rings: int, ccd_tolerance: float, area_weighted: bool = False) -> None:
+                 rings: int, ccd_tolerance: float, area_weighted: bool = False, ccd_method: str = "tight_inclusion") -> None:
         n = len(rest)
         self.area_weighted = area_weighted
-        self.narrow_phase = narrow_phase(ccd_tolerance)
+        self.narrow_phase = narrow_phase(ccd_tolerance, ccd_method)  # of the own pairs' CCD
         self.faces = np.ascontiguousarray(faces, dtype=np.int32)
         self.crossings = self_crossings(rest, faces, edges)  # (K, 2) the input's own crossings
         zones = crossing_zones(faces, edges, self.crossings, n, rings)

@@ -55,6 +55,7 @@ class Step4Config:
     ccd_fraction: float  # a step is cut to this fraction of the collision-free step size
     max_backtracks: int
     self_contact: bool  # the accessory's own non-adjacent pairs in the barrier and the CCD (welded mesh)
+    self_ccd: Literal["additive", "tight_inclusion"]  # narrow phase of the own pairs' CCD (the base's: Tight-Inclusion)
     area_floor: float  # faces below this fraction of the mean area are zero-area: no weight in the solve, a tiny rest shape in E_NH
     min_young: float  # E is clamped at this (paper: 1000)
     default_material: str  # when example.yaml gives no material

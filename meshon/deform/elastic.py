@@ -148,7 +148,8 @@ class ElasticObjective:
         self.mu, self.lam = lame_parameters(material.young, material.poisson)
         self.barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin, faces=rest.faces, area_weighted=True)
         self.self_contact = (SelfContact(rest.vertices, rest.faces, rest.edges, cfg.barrier_h, cfg.min_separation,
-                                         OWN_CROSSING_RINGS, cfg.ccd_tolerance, area_weighted=True)
+                                         OWN_CROSSING_RINGS, cfg.ccd_tolerance, area_weighted=True,
+                                         ccd_method=cfg.self_ccd)
                              if cfg.self_contact else None)
         self.pairs: tuple[torch.Tensor, torch.Tensor] = self.track(rest.vertices)
 

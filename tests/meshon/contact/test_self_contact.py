@@ -1,6 +1,7 @@
 """Self-contact: a folded strip repels itself, a motion through itself is stopped, an input's own crossings are kept out."""
 
 import numpy as np
+import pytest
 import torch
 import trimesh
 
@@ -35,14 +36,27 @@ def test_layers_within_reach_repel_and_the_rest_shape_feels_nothing():
     assert np.isclose(contact.min_distance_at(closer), 0.01)
 
 
-def test_a_motion_through_itself_is_stopped():
+@pytest.mark.parametrize("method", ["tight_inclusion", "additive"])
+def test_a_motion_through_itself_is_stopped(method):
     mesh = _two_layers(0.05)
-    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.1, min_distance=1e-4, rings=2, ccd_tolerance=CCD_TOLERANCE)
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.1, min_distance=1e-4, rings=2,
+                          ccd_tolerance=CCD_TOLERANCE, ccd_method=method)
     through = mesh.vertices.copy()
     through[through[:, 2] > 0.01, 2] -= 0.1  # the top layer ends 0.05 under the bottom one
     assert not contact.intersects(through)  # the end alone looks fine
     t = contact.stepsize(mesh.vertices, through)
-    assert 0.45 < t < 0.5 and not contact.step_is_free(mesh.vertices, through)
+    # contact at t = 0.5; Tight-Inclusion stops within its tolerance of it, Additive CCD at 0.9 of it
+    assert (0.44 if method == "additive" else 0.49) < t < 0.5 and not contact.step_is_free(mesh.vertices, through)
+    sideways = mesh.vertices.copy()
+    sideways[sideways[:, 2] > 0.01, 0] += 0.3  # the top layer slides along the bottom one: nothing closes
+    assert contact.stepsize(mesh.vertices, sideways) == 1.0
+
+
+def test_an_unknown_ccd_method_is_refused():
+    mesh = _two_layers(0.05)
+    with pytest.raises(ValueError, match="tight_inclusion"):
+        SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.1, min_distance=1e-4, rings=2,
+                    ccd_tolerance=CCD_TOLERANCE, ccd_method="fast")
 
 
 def test_an_input_that_crosses_itself_keeps_those_crossings_and_gains_none():
