@@ -132,6 +132,9 @@ def _job(cfg: DictConfig, output_dir: Path) -> None:
     overall = metrics["overall"]
     log.info("wrote %s: intersection_free=%s region_gap_median=%s (%.1f s)", output_dir, overall["intersection_free"],
              overall.get("region_gap_median", "per accessory"), overall["seconds"])
+    if EARLY_SERVER is not None:  # this run booted a temporary Prefect server
+        log.info("tip: `python -m flows.server start` once, and later runs skip the temporary Prefect server's boot "
+                 "(a fully cached run then takes about half as long)")
 
 
 @hydra.main(config_path="../conf", config_name="compose", version_base="1.3")
