@@ -19,6 +19,8 @@ import os
 import subprocess
 import sys
 
+from flows.runtime.environment import apply_prefect_defaults
+from flows.runtime.prefect_server import LOG_TAIL_CHARS, wait_for_api
 from flows.runtime.running_server import answers, prefect_home, running_server_url, state_path
 
 DEFAULT_PORT = 4200  # Prefect's own default
@@ -27,15 +29,13 @@ START_TIMEOUT_S = 180.0  # a first start creates and migrates the database (slow
 
 
 def _prefect(*args: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PREFECT_SERVER_ANALYTICS_ENABLED": "false"}
+    env = dict(os.environ)  # with MeshOn's Prefect defaults (analytics off), set in main()
     env.pop("PREFECT_API_URL", None)  # the server command must not talk to another server
     return subprocess.run([sys.executable, "-m", "prefect", *args], env=env, capture_output=True, text=True)
 
 
 def start(port: int) -> int:
     """Start Prefect's background server (or find the one running); record and print its URL."""
-    from flows.runtime.prefect_server import wait_for_api
-
     running = running_server_url()
     if running is not None:
         print(f"a Prefect server is already running at {running} (PREFECT_HOME={prefect_home()})")  # noqa: T201
@@ -47,7 +47,7 @@ def start(port: int) -> int:
         return 2
     done = _prefect("server", "start", "--background", "--host", HOST, "--port", str(port), "--analytics-off")
     if done.returncode != 0:
-        print(f"error: `prefect server start --background` failed:\n{done.stdout[-2000:]}{done.stderr[-2000:]}",  # noqa: T201
+        print(f"error: `prefect server start --background` failed:\n{done.stdout[-LOG_TAIL_CHARS:]}{done.stderr[-LOG_TAIL_CHARS:]}",  # noqa: T201
               file=sys.stderr)
         return 1
     if not wait_for_api(api_url, START_TIMEOUT_S):
@@ -57,7 +57,7 @@ def start(port: int) -> int:
         return 1
     from meshon.io.atomic import write_json
 
-    write_json(state_path(), {"api_url": api_url, "port": port})
+    write_json(state_path(), {"api_url": api_url})
     print(f"Prefect server at {api_url} (dashboard: http://{HOST}:{port}); MeshOn commands with "  # noqa: T201
           f"PREFECT_HOME={prefect_home()} now use it. Stop it with: python -m flows.server stop")
     return 0
@@ -85,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     commands.add_parser("status", help="whether the recorded server answers (exit status 0) or not (1)")
     commands.add_parser("stop", help="stop the background server")
     args = parser.parse_args(argv)
+    apply_prefect_defaults()
     if args.command == "start":
         return start(args.port)
     return stop() if args.command == "stop" else status()
