@@ -19,7 +19,6 @@ from dataclasses import replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
-from tqdm import tqdm
 
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
@@ -27,7 +26,7 @@ from meshon.core.rotation import cube_rotations
 from meshon.core.stage import StageResult, StageStart
 from meshon.rigid.configs import InitConfig
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.tight_fit import descend
+from meshon.rigid.tight_fit import descend_many
 
 log = logging.getLogger(__name__)
 
@@ -106,10 +105,9 @@ def initialize(problem: CompositionProblem, start: StageStart, cfg: InitConfig, 
 
     lrs = (cfg.search_lr_rotation, cfg.search_lr_translation, cfg.search_lr_scale)
     distances = RigidDistances.build(problem, cfg.search_points, cfg.seed, cfg.proximity_threshold)
-    scores = []
-    for _, pose, _ in tqdm(candidates, desc="init orientation search", disable=not progress, leave=False):
-        fitted = descend(pose, cfg.search_iterations, lrs, cfg.proximity_threshold, distances)[0]
-        scores.append(distances.tightness(fitted, cfg.proximity_threshold))
+    fits = descend_many([pose for _, pose, _ in candidates], cfg.search_iterations, lrs, cfg.proximity_threshold,
+                        distances, progress, "init orientation search")  # every candidate's short fit, as one batch
+    scores = [distances.tightness(fitted, cfg.proximity_threshold) for fitted, _, _ in fits]
     scores_arr = np.asarray(scores)
     preferred = np.array([p for _, _, p in candidates])
     best_preferred = int(np.flatnonzero(preferred)[np.argmin(scores_arr[preferred])])

@@ -13,25 +13,26 @@ each of them and keep the tightest intersection-free result (:mod:`meshon.rigid.
 """
 
 import logging
+from collections.abc import Sequence
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 from tqdm import tqdm
 
+from meshon.core.device import to_numpy
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.core.rotation import axis_angle_to_matrix
 from meshon.core.stage import StageResult, StageStart
-from meshon.losses.proximity import proximity_loss
 from meshon.rigid.configs import Step1Config
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.parameters import PoseParameters
+from meshon.rigid.parameters import PoseBatch, PoseParameters
 
 log = logging.getLogger(__name__)
 
 
-def make_optimizer(params: PoseParameters, lr_rotation: float, lr_translation: float, lr_scale: float) -> torch.optim.Adam:
+def make_optimizer(params: PoseParameters | PoseBatch, lr_rotation: float, lr_translation: float, lr_scale: float) -> torch.optim.Adam:
     return torch.optim.Adam(
         [
             {"params": [params.rotation_6d], "lr": lr_rotation},
@@ -41,29 +42,46 @@ def make_optimizer(params: PoseParameters, lr_rotation: float, lr_translation: f
     )
 
 
-def descend(pose: Pose, iterations: int, lrs: tuple[float, float, float], threshold: float, distances: RigidDistances,
-            progress: bool = False) -> tuple[Pose, float, list[float]]:
-    """Adam on L_p from ``pose`` (learning rates of rotation, translation, log-scale; threshold l).
+Descent = tuple[Pose, float, list[float]]  # the lowest-L_p pose seen, that L_p, L_p per iteration
 
-    Returns the pose with the lowest L_p seen, that L_p and L_p per iteration.
+
+def descend_many(poses: Sequence[Pose], iterations: int, lrs: tuple[float, float, float], threshold: float,
+                 distances: RigidDistances, progress: bool = False, desc: str = "step1 tight fit") -> list[Descent]:
+    """Adam on L_p from each of ``poses`` (learning rates of rotation, translation, log-scale; threshold l).
+
+    The descents are independent (the batch's loss is their sum, Adam is elementwise) and share
+    every BVH query and torch operation. Returns, for each start, the pose with the lowest L_p
+    seen, that L_p and L_p per iteration.
     """
-    params = PoseParameters(pose, distances.problem.device)
-    optimizer = make_optimizer(params, *lrs)
-    losses: list[float] = []
-    best = (float("inf"), pose)
-    for _ in tqdm(range(iterations), desc="step1 tight fit", disable=not progress, leave=False):
+    batch = PoseBatch(poses, distances.problem.device)
+    optimizer = make_optimizer(batch, *lrs)
+    losses: list[list[float]] = [[] for _ in poses]
+    best_values, best_poses = np.full(len(poses), np.inf), list(poses)
+    for _ in tqdm(range(iterations), desc=desc, disable=not progress, leave=False):
         optimizer.zero_grad()
-        loss = proximity_loss(*distances.proximity_terms(params), threshold)
-        loss.backward()
-        value = float(loss.detach())
-        losses.append(value)
-        if value < best[0]:
-            best = (value, params.pose())
+        values = distances.batch_proximity_losses(batch, threshold)  # (P,)
+        values.sum().backward()
+        _keep_best(to_numpy(values.detach()), batch.poses(), best_values, best_poses, losses)
         optimizer.step()
-    final = distances.proximity_value(params.pose(), threshold)
-    if final < best[0]:
-        best = (final, params.pose())
-    return best[1], best[0], losses
+    final = batch.poses()
+    _keep_best(distances.proximity_values(final, threshold), final, best_values, best_poses)
+    return [(best_poses[k], float(best_values[k]), losses[k]) for k in range(len(poses))]
+
+
+def _keep_best(values: np.ndarray, poses: list[Pose], best_values: np.ndarray, best_poses: list[Pose],
+               losses: list[list[float]] | None = None) -> None:
+    """Record L_p (P,) of the poses; each start keeps its lowest so far (in place)."""
+    for k in np.flatnonzero(values < best_values):
+        best_values[k], best_poses[k] = values[k], poses[k]
+    if losses is not None:
+        for history, value in zip(losses, values, strict=True):
+            history.append(float(value))
+
+
+def descend(pose: Pose, iterations: int, lrs: tuple[float, float, float], threshold: float, distances: RigidDistances,
+            progress: bool = False) -> Descent:
+    """:func:`descend_many` from one pose."""
+    return descend_many([pose], iterations, lrs, threshold, distances, progress)[0]
 
 
 def restart_poses(problem: CompositionProblem, pose: Pose, angle: float) -> list[tuple[str, Pose]]:
@@ -112,11 +130,11 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
         return StageResult(best_pose, {"proximity": losses}, {"final_proximity": best_value})
 
     restart_distances = RigidDistances.build(problem, cfg.restart_points, cfg.seed, cfg.proximity_threshold)
-    found = []
-    for name, restart in tqdm(restart_poses(problem, best_pose, cfg.restart_angle), desc="step1 restarts",
-                              disable=not progress, leave=False):
-        pose_k = descend(restart, cfg.restart_iterations, lrs, cfg.proximity_threshold, restart_distances)[0]
-        found.append((name, distances.proximity_value(pose_k, cfg.proximity_threshold), pose_k))
+    names, starts = zip(*restart_poses(problem, best_pose, cfg.restart_angle), strict=True)
+    fitted = [d[0] for d in descend_many(starts, cfg.restart_iterations, lrs, cfg.proximity_threshold, restart_distances,
+                                         progress, "step1 restarts")]
+    values = distances.proximity_values(fitted, cfg.proximity_threshold)  # on all points, as R1's
+    found = [(name, float(v), pose_k) for name, v, pose_k in zip(names, values, fitted, strict=True)]
     # R1's basin keeps R1 (fitted on all points; a restart fits a subsample); then each restart, lowest
     # L_p first, is a new minimum if it lies farther than restart_distinct from every one kept
     rng = np.random.default_rng(cfg.seed)

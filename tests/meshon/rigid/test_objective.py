@@ -1,6 +1,8 @@
-"""The rigid proximity loss: both sides against brute force, its gradient against finite differences, batched = one by one."""
+"""The rigid proximity loss: both sides against brute force, its gradient against finite differences, batched = one by one
+(values, and losses with gradients)."""
 
 import numpy as np
+import pytest
 import torch
 import trimesh
 
@@ -8,7 +10,7 @@ from meshon.core.pose import Pose
 from meshon.core.rotation import axis_angle_to_matrix
 from meshon.losses.proximity import proximity_loss
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.parameters import PoseParameters
+from meshon.rigid.parameters import PoseBatch, PoseParameters
 from tests.conftest import brute_force_distance, problem_of
 
 
@@ -81,3 +83,25 @@ def test_batched_proximity_equals_one_pose_at_a_time(torus_problem):
         assert np.allclose(distances.proximity_values(poses, 0.5), one_by_one, rtol=1e-9, atol=1e-12)
         assert distances.proximity_values([], 0.5).shape == (0,)
         assert len(set(np.round(one_by_one, 6))) > 5  # the poses really differ
+
+
+def test_a_batch_of_poses_has_each_poses_loss_and_gradient(torus_problem):
+    rng = np.random.default_rng(5)
+    poses = [Pose(axis_angle_to_matrix(rng.normal(0, 0.5, 3)), rng.normal(0, 0.4, 3), rng.uniform(0.8, 2.0))
+             for _ in range(5)]
+    poses.append(Pose(np.eye(3), np.array([0.0, 0.0, 5.0]), 1.0))  # wholly beyond l: no query on either side
+    for threshold in (None, 0.5):
+        distances = RigidDistances.build(torus_problem, 64, 0, threshold)
+        batch = PoseBatch(poses)
+        values = distances.batch_proximity_losses(batch, 0.5)  # (P,)
+        values.sum().backward()
+        for k, pose in enumerate(poses):
+            alone = PoseParameters(pose)
+            loss = proximity_loss(*distances.proximity_terms(alone), 0.5)
+            loss.backward()
+            grad = torch.cat([alone.rotation_6d.grad, alone.translation.grad, alone.log_scale.grad.reshape(1)])
+            in_batch = torch.cat([batch.rotation_6d.grad[k], batch.translation.grad[k], batch.log_scale.grad[k, None]])
+            assert np.isclose(float(values[k]), float(loss), rtol=1e-12)
+            assert torch.allclose(in_batch, grad, rtol=1e-9, atol=1e-12)  # no pose's gradient leaks into another
+        assert float(values[-1]) == pytest.approx(0.25 * (64 + 64))  # every entry l^2
+        assert len(set(np.round(values.detach().numpy(), 6))) == len(poses)

@@ -2,7 +2,8 @@ import numpy as np
 import torch
 
 from meshon.core.pose import Pose
-from meshon.rigid.parameters import PoseParameters
+from meshon.core.rotation import axis_angle_to_matrix
+from meshon.rigid.parameters import PoseBatch, PoseParameters
 
 
 def test_pose_parameters_copy_the_pose():
@@ -22,3 +23,18 @@ def test_state_round_trip():
     assert np.isclose(params.pose().scale, np.exp(0.5))
     params.load_state(state)
     assert np.isclose(params.pose().scale, 1.0) and np.allclose(PoseParameters.pose_of(state).matrix(), np.eye(4))
+
+
+def test_a_pose_batch_maps_points_as_each_of_its_poses():
+    rng = np.random.default_rng(0)
+    poses = [Pose(axis_angle_to_matrix(rng.normal(0, 1, 3)), rng.normal(0, 1, 3), rng.uniform(0.5, 2)) for _ in range(3)]
+    batch = PoseBatch(poses)
+    points = rng.normal(0, 1, (7, 3))
+    mapped = batch.transform(torch.as_tensor(points)).detach().numpy()  # (P, N, 3)
+    owner = np.array([2, 0, 1, 1, 0, 2, 2])
+    each = batch.transform_each(torch.as_tensor(points), torch.as_tensor(owner)).detach().numpy()  # (N, 3)
+    for k, pose in enumerate(poses):
+        assert np.allclose(mapped[k], pose.apply(points))
+        assert np.allclose(each[owner == k], pose.apply(points[owner == k]))
+        assert np.allclose(batch.poses()[k].matrix(), pose.matrix())
+    assert len(batch) == 3

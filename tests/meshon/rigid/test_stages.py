@@ -10,7 +10,8 @@ from meshon.core.stage import StageStart
 from meshon.metrics import pose_metrics
 from meshon.rigid.configs import Step1Config, Step2Config, Step3Config
 from meshon.rigid.finetune import rigid_finetune
-from meshon.rigid.tight_fit import SurfaceSet, restart_poses, tight_fit
+from meshon.rigid.objective import RigidDistances
+from meshon.rigid.tight_fit import SurfaceSet, descend_many, restart_poses, tight_fit
 from meshon.rigid.trajectory import trajectory, trajectory_solve
 
 
@@ -118,3 +119,18 @@ def test_step3_runs_from_every_free_start_and_keeps_the_tightest_end(torus_probl
     assert np.isclose(best.metrics["final_proximity"], alone.metrics["final_proximity"], rtol=1e-6)
     assert best.details["start_proximity"][0] > best.metrics["final_proximity"]
     assert pose_metrics(torus_problem, best.pose)["intersection_free"]
+
+
+def test_descents_in_one_batch_follow_their_own_paths(torus_problem):
+    distances = RigidDistances.build(torus_problem, 200, 0, 0.5)
+    starts = [Pose(axis_angle_to_matrix(np.array([0.3, -0.2, 0.1]) * k), np.array([0.05, 0.0, -0.1]) * k, 1.5 + 0.2 * k)
+              for k in range(3)]
+    lrs = (0.05, 0.02, 0.02)
+    together = descend_many(starts, 15, lrs, 0.5, distances)
+    for start, (pose, value, losses) in zip(starts, together, strict=True):
+        alone_pose, alone_value, alone_losses = descend_many([start], 15, lrs, 0.5, distances)[0]
+        assert np.allclose(losses, alone_losses, rtol=1e-9) and len(losses) == 15
+        assert np.isclose(value, alone_value, rtol=1e-9) and value <= min(losses)  # the lowest L_p seen is kept
+        assert np.allclose(pose.matrix(), alone_pose.matrix(), atol=1e-9)
+        assert losses[-1] < losses[0]  # each really descended
+    assert len({round(v, 6) for _, v, _ in together}) == 3
