@@ -7,7 +7,8 @@ region centroid + optional Gaussian jitter, exactly as the paper. The orientatio
   transcript and images are the stage's artifacts, and the Material Verifier's E, nu travel to
   Step 4 in the stage context.
 * ``orientation: search`` (default, offline) -- each candidate rotation gets a short Step-1 fit
-  on a vertex subsample and is scored by tightness (mean clamped squared distance, both sides).
+  on a vertex subsample (all candidates as one batch) and is scored by tightness (mean clamped
+  squared distance, both sides).
   The accessory's input orientation, and its input placement when it already sits near the
   region, are *preferred*: another candidate wins only when its score is lower by more than
   ``keep_input_margin`` (relative), since assets usually arrive upright in their file.
