@@ -33,6 +33,7 @@ from meshon.core.certificate import OWN_CROSSING_RINGS, Certificate
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import PosedAccessory
+from meshon.geometry.bounds import BoxIndex
 from meshon.geometry.collision_mesh import LocalCollisionMesh
 from meshon.geometry.self_intersection import WeldedMesh, new_crossings
 from meshon.geometry.topology import closed_components, vertex_components, welded
@@ -50,8 +51,7 @@ class IntersectionTest:
     _base_representatives: np.ndarray  # (K,) one vertex per base component
     _base_component_lo: np.ndarray  # (K, 3) component boxes
     _base_component_hi: np.ndarray
-    _base_edge_mid: np.ndarray  # (Eb, 3) float32 box centres of the base edges
-    _base_edge_half: np.ndarray  # (Eb, 3) float32 half extents, padded
+    _base_edges: BoxIndex  # the base edges' boxes (float32, padded)
     _representatives: np.ndarray  # one vertex per accessory component
     _closed_faces: np.ndarray  # faces of the closed accessory components
 
@@ -61,7 +61,7 @@ class IntersectionTest:
             self._winding = base_from._winding
             self._base_representatives = base_from._base_representatives
             self._base_component_lo, self._base_component_hi = base_from._base_component_lo, base_from._base_component_hi
-            self._base_edge_mid, self._base_edge_half = base_from._base_edge_mid, base_from._base_edge_half
+            self._base_edges = base_from._base_edges
         else:
             self._winding = igl.FastWindingNumberBVH()
             self._winding.init(np.ascontiguousarray(problem.base_vertices), np.ascontiguousarray(problem.base_faces))
@@ -74,8 +74,8 @@ class IntersectionTest:
             self._base_component_hi = np.maximum.reduceat(points, starts, axis=0)
             b0 = problem.base_vertices[problem.base_edges[:, 0]]
             b1 = problem.base_vertices[problem.base_edges[:, 1]]
-            self._base_edge_mid = (0.5 * (b0 + b1)).astype(np.float32)  # (Eb, 3) box centres
-            self._base_edge_half = (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32)  # (Eb, 3) half extents, padded
+            self._base_edges = BoxIndex((0.5 * (b0 + b1)).astype(np.float32),  # (Eb, 3) box centres
+                                        (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32))  # half extents, padded
         if base_from is not None and np.array_equal(base_from.problem.accessory_faces, problem.accessory_faces):
             self._representatives, self._closed_faces = base_from._representatives, base_from._closed_faces
         else:
@@ -129,10 +129,8 @@ class IntersectionTest:
         return self.problem.base_bvh.segments_hit(world[e[:, 0]], world[e[:, 1]])
 
     def _nearby_base_edges(self, world: np.ndarray) -> np.ndarray:
-        lo, hi = world.min(axis=0), world.max(axis=0)
-        center, half = (0.5 * (lo + hi)).astype(np.float32), (0.5 * (hi - lo)).astype(np.float32)
-        near = np.all(np.abs(self._base_edge_mid - center) <= half + self._base_edge_half, axis=1)  # boxes overlap
-        return np.flatnonzero(near)
+        """The base edges whose boxes overlap the accessory's bounding box (only they can cross it)."""
+        return self._base_edges.overlapping(world.min(axis=0), world.max(axis=0))
 
     def _base_edges_crossing(self, pose: Pose, world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ids = self._nearby_base_edges(world)
