@@ -16,7 +16,6 @@ import logging
 from collections.abc import Sequence
 
 import numpy as np
-import torch
 from scipy.spatial import cKDTree
 from tqdm import tqdm
 
@@ -25,6 +24,7 @@ from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.core.rotation import axis_angle_to_matrix
 from meshon.core.stage import StageResult, StageStart
+from meshon.rigid.adam import Adam
 from meshon.rigid.configs import Step1Config
 from meshon.rigid.objective import RigidDistances
 from meshon.rigid.parameters import PoseBatch, PoseParameters
@@ -32,14 +32,9 @@ from meshon.rigid.parameters import PoseBatch, PoseParameters
 log = logging.getLogger(__name__)
 
 
-def make_optimizer(params: PoseParameters | PoseBatch, lr_rotation: float, lr_translation: float, lr_scale: float) -> torch.optim.Adam:
-    return torch.optim.Adam(
-        [
-            {"params": [params.rotation_6d], "lr": lr_rotation},
-            {"params": [params.translation], "lr": lr_translation},
-            {"params": [params.log_scale], "lr": lr_scale},
-        ]
-    )
+def make_optimizer(params: PoseParameters | PoseBatch, lr_rotation: float, lr_translation: float, lr_scale: float) -> Adam:
+    return Adam([([params.rotation_6d], lr_rotation), ([params.translation], lr_translation),
+                 ([params.log_scale], lr_scale)])
 
 
 Descent = tuple[Pose, float, list[float]]  # the lowest-L_p pose seen, that L_p, L_p per iteration
