@@ -41,6 +41,7 @@ from meshon.geometry.topology import closed_components, vertex_components, welde
 WINDING_INSIDE = 0.5  # generalized winding number above which a point is inside the base
 WINDING_AMBIGUOUS = 0.05  # fast winding numbers this close to WINDING_INSIDE are recomputed exactly
 EXACT_WINDING_POINTS = 64  # up to this many query points, winding numbers are computed exactly (no tree)
+PROBE_STRIDE = 16  # intersects() first tests every 16th accessory edge: most intersecting poses exit there
 TOUCHING = 1e-12  # primitive distances at or below this (relative to the base diagonal) are contacts
 
 
@@ -83,6 +84,8 @@ class IntersectionTest:
             closed = closed_components(problem.accessory_faces, problem.accessory_components)
             self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
         self._accessory_winding: Any = None  # built on first use, when there are many base components
+        edges = problem.accessory_edges
+        self._edge_probe = (edges[::PROBE_STRIDE], np.delete(edges, np.s_[::PROBE_STRIDE], axis=0))  # all, in two parts
         self._self_intersecting: tuple[bool, bool] | None = None
 
     def winding_numbers(self, points: np.ndarray, exact_near_threshold: bool = False) -> np.ndarray:
@@ -128,6 +131,15 @@ class IntersectionTest:
         e = self.problem.accessory_edges
         return self.problem.base_bvh.segments_hit(world[e[:, 0]], world[e[:, 1]])
 
+    def _some_accessory_edge_crosses(self, world: np.ndarray) -> bool:
+        """Whether any accessory edge crosses the base: every PROBE_STRIDE-th edge first (a pose deep in
+        the base, most of what Step 2 tests, crosses with many edges), then the others."""
+        bvh = self.problem.base_bvh
+        for edges in self._edge_probe:
+            if bvh.segments_hit(world[edges[:, 0]], world[edges[:, 1]]).any():
+                return True
+        return False
+
     def _nearby_base_edges(self, world: np.ndarray) -> np.ndarray:
         """The base edges whose boxes overlap the accessory's bounding box (only they can cross it)."""
         return self._base_edges.overlapping(world.min(axis=0), world.max(axis=0))
@@ -147,7 +159,7 @@ class IntersectionTest:
         the other through a crossing.
         """
         world = pose.apply(self.problem.accessory_vertices)
-        if self._accessory_edges_crossing(world).any():
+        if self._some_accessory_edge_crosses(world):
             return True
         _, p0, p1 = self._base_edges_crossing(pose, world)
         if self.problem.accessory_bvh.segments_hit(p0, p1).any():

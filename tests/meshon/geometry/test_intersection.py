@@ -183,3 +183,24 @@ def test_duplicate_vertices_and_zero_area_faces_do_not_change_the_verdict():
         cert = IntersectionTest(problem).certify(_placed(problem, offset))
         assert cert.intersection_free == expected, offset
         assert not cert.base_self_intersecting  # welded before the self-intersection check
+
+
+def test_the_quick_edge_probe_never_changes_the_answer():
+    """intersects() tests every 16th accessory edge first: a graze by a single other edge must still count."""
+    base = trimesh.creation.box([2.0, 2.0, 2.0])
+    acc = trimesh.creation.icosphere(3, radius=0.3)  # 960 edges
+    problem = problem_of(base, acc)
+    test = IntersectionTest(problem)
+    e = problem.accessory_edges
+    rng = np.random.default_rng(0)
+    few = 0
+    for depth in np.linspace(-0.02, 0.02, 41):  # the ball's bottom just above, on and through the box top
+        pose = _placed(problem, (rng.normal(0, 0.3), rng.normal(0, 0.3), 1.3 - depth))
+        world = pose.apply(problem.accessory_vertices)
+        crossing = np.flatnonzero(test._accessory_edges_crossing(world))
+        assert test.intersects(pose) == (len(crossing) > 0 or test.certify(pose).crossing_edges > 0)
+        if 0 < len(crossing) and not np.any(crossing % 16 == 0):  # crossings the probe cannot see
+            few += 1
+            assert test.intersects(pose)
+    assert few > 0  # the case under test occurred
+    assert len(e) > 16 * 10
