@@ -55,6 +55,7 @@ class IntersectionTest:
     _base_edges: BoxIndex  # the base edges' boxes (float32, padded)
     _representatives: np.ndarray  # one vertex per accessory component
     _closed_faces: np.ndarray  # faces of the closed accessory components
+    _edge_probe: tuple[np.ndarray, np.ndarray]  # the accessory edges: every PROBE_STRIDE-th, then the others
 
     def __init__(self, problem: CompositionProblem, base_from: "IntersectionTest | None" = None) -> None:
         self.problem = problem
@@ -84,8 +85,11 @@ class IntersectionTest:
             closed = closed_components(problem.accessory_faces, problem.accessory_components)
             self._closed_faces = problem.accessory_faces[closed[problem.accessory_components[problem.accessory_faces[:, 0]]]]
         self._accessory_winding: Any = None  # built on first use, when there are many base components
-        edges = problem.accessory_edges
-        self._edge_probe = (edges[::PROBE_STRIDE], np.delete(edges, np.s_[::PROBE_STRIDE], axis=0))  # all, in two parts
+        if base_from is not None and np.array_equal(base_from.problem.accessory_edges, problem.accessory_edges):
+            self._edge_probe = base_from._edge_probe
+        else:
+            edges = problem.accessory_edges
+            self._edge_probe = (edges[::PROBE_STRIDE], np.delete(edges, np.s_[::PROBE_STRIDE], axis=0))  # all, in two parts
         self._self_intersecting: tuple[bool, bool] | None = None
 
     def winding_numbers(self, points: np.ndarray, exact_near_threshold: bool = False) -> np.ndarray:
