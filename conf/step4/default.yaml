@@ -40,9 +40,9 @@ ipc_threads: 1               # ipctk threads: 1 = bit-for-bit reproducible (its 
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
 max_backtracks: 8            # halvings of a step whose end fails the exact intersection test or the line search
 self_contact: true           # the accessory's own pairs in the barrier and the CCD, so a soft shell cannot fold into itself
+                             # (an input that already crosses itself keeps those crossings: 2 rings around each are left out)
 self_ccd: additive           # narrow phase of the own pairs' CCD: additive (ipctk's Additive CCD, stops at 0.9 of a contact; ~5x faster on a
                              # shell's near-parallel neighbours) | tight_inclusion (ccd_tolerance; the base's CCD always uses it)
-                             # (an input that already crosses itself keeps those crossings: 2 rings around each are left out)
 area_floor: 1.0e-12          # faces below this fraction of the mean area are zero-area: weight 0 in the Poisson solve, regularized in E_NH (no NaN)
 min_young: 1000.0            # E is clamped at this (paper: E >= 1000)
 default_material: plastic    # used when example.yaml gives no material

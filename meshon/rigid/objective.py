@@ -9,7 +9,7 @@ Both sides of L_p go through :mod:`meshon.losses.proximity`, as in Step 4.
 import numpy as np
 import torch
 
-from meshon.core.device import on_device, to_numpy
+from meshon.core.device import on_device
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.bounds import bounding_sphere
@@ -75,24 +75,20 @@ class RigidDistances:
         query per side for the whole batch. The region side is the pose applied to each nearest point's
         local position (the same value as :meth:`proximity_terms`: a similarity maps barycentric
         combinations to barycentric combinations)."""
-        n_acc, n_region = len(self.acc_local), len(self.region_points)
+        n_region = len(self.region_points)
         x = batch.transform(self.acc_local_t)  # (P, Na, 3)
-        x_np = to_numpy(x.detach())
-        acc_ids = np.concatenate([k * n_acc + self.region.candidates(x_k, self.threshold) for k, x_k in enumerate(x_np)])
-        queries = x.reshape(-1, 3)[on_device(acc_ids, x)]  # (M, 3)
-        nearest = on_device(self.region.nearest(x_np.reshape(-1, 3)[acc_ids]), x)
-        acc_sq = fill_far(len(batch) * n_acc, acc_ids, ((queries - nearest) ** 2).sum(-1), self.threshold)
+        acc_sq = self.region.squared_distances(x.reshape(-1, 3), self.threshold).reshape(x.shape[:2])  # (P, Na)
         poses = batch.poses()
         region_ids = [self._region_candidates(pose) for pose in poses]  # P x (Mk,)
         owner = np.repeat(np.arange(len(poses)), [len(ids) for ids in region_ids])  # (M,) pose of each query
         ids = np.concatenate(region_ids)
-        local = np.concatenate([pose.inverse_apply(self.region_points[k]) for pose, k in zip(poses, region_ids,
-                                                                                             strict=True)]).reshape(-1, 3)
+        local = np.concatenate([pose.inverse_apply(self.region_points[k])
+                                for pose, k in zip(poses, region_ids, strict=True)]).reshape(-1, 3)  # (M, 3)
         on_surface = batch.transform_each(on_device(self._nearest_on_accessory_local(local), x), on_device(owner, x))
         near_sq = ((self.region_points_t[on_device(ids, x)] - on_surface) ** 2).sum(-1)  # (M,)
         region_sq = fill_far(len(batch) * n_region, owner * n_region + ids, near_sq, self.threshold)
-        acc_side = masked_squared(acc_sq.reshape(len(batch), n_acc), threshold).sum(1)
-        return acc_side + masked_squared(region_sq.reshape(len(batch), n_region), threshold).sum(1)
+        region_sq = region_sq.reshape(len(batch), n_region)  # (P, Nr)
+        return masked_squared(acc_sq, threshold).sum(1) + masked_squared(region_sq, threshold).sum(1)
 
     def squared_terms(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
         """Numpy version of :meth:`proximity_terms` at a fixed pose (no gradient)."""

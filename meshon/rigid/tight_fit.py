@@ -5,9 +5,9 @@ Minimizes the masked two-sided proximity loss L_p over the 6D rotation, translat
 L_p ignores penetration, so its deepest minimum can be one that no intersection-free pose comes
 near (an aviator's temple sunk into the head). Optional *restarts* (basin hopping) look for the
 other minima: from R1, the accessory is turned by +-``restart_angle`` about each of its three
-principal axes and refitted (on a vertex subsample; the six as one batch). A restart that falls back into a basin already
-found is dropped, so R1's own basin keeps the full-resolution R1. R1 is the lowest-L_p minimum, as
-in the paper; the others are returned as ``alternatives`` for Steps 2 and 3, which follow
+principal axes and refitted (on a vertex subsample; the six as one batch). A restart that falls
+back into a basin already found is dropped, so R1's own basin keeps the full-resolution R1. R1 is
+the lowest-L_p minimum, as in the paper; the others are returned as ``alternatives`` for Steps 2 and 3, which follow
 each of them and keep the tightest intersection-free result (:mod:`meshon.rigid.trajectory`,
 :mod:`meshon.rigid.finetune`).
 """
