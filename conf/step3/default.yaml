@@ -3,10 +3,18 @@ defaults:
   - schema   # the dataclass this group maps onto (flows/config.py): types, choices, no unknown keys
   - _self_
 
-iterations: 300
-lr_rotation: 0.005
-lr_translation: 0.002        # region units
-lr_scale: 0.002              # on log(scale)
+optimizer: adam              # adam: the paper's (lr_* below) | newton: Gauss-Newton in the 7 pose parameters, line-searched under
+                             # the same checks (meshon/rigid/pose_newton.py): 2.5x faster and tighter (lower L_p), but converged the
+                             # paper's loss tilts the low-poly top hat off its region (docs/benchmarks/README.md), so not yet the default
+iterations: 300              # adam: its steps | newton: cap of the descent at the first kappa (it stops earlier when converged)
+lr_rotation: 0.005           # adam
+lr_translation: 0.002        # adam, region units
+lr_scale: 0.002              # adam, on log(scale)
+convergence_tol: 1.0e-5      # newton: a descent ends when an accepted step lowers L by less than this fraction
+trust_radius: 0.02           # newton: no step moves a vertex farther, region units (the collision margin, 2 h: CCD stays local)
+trust_turn: 0.1              # newton: nor turns by more radians, nor changes log(scale) by more (a small accessory's lever is short)
+newton_damping: 1.0e-9       # newton: this times the mean diagonal of the Hessian is added to it (motions nothing resists)
+ccd_fraction: 0.8            # newton: a step's first try is this fraction of ipctk's collision-free step size
 proximity_threshold: 0.5     # l (paper: 0.5), region units
 barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # paper: L = L_p + L_IPC
@@ -18,7 +26,8 @@ barrier_edge_spacing: 0.005  # extra barrier points along accessory edges, regio
 barrier_max_edge_points: 50000
 adaptive_stiffness: true     # IPC's initial kappa: one contact at balance_distance*h balances the proximity pull
 balance_distance: 0.5
-settle_iterations: 50        # then: kappa decays geometrically so contacts close in; the tightest accepted pose wins
+settle_iterations: 50        # then: kappa decays geometrically so contacts close in; the tightest accepted pose wins (0: none)
+settle_phases: 10            # newton: kappa falls in this many steps, each a descent of up to settle_iterations / settle_phases
 settle_stiffness: 1.0e-5     # overall decay factor of kappa in the settle phase
 stiffness_growth: 2.0        # IPC adaptive stiffness: kappa *= 2 after a blocked step; 1 = fixed
 max_stiffness: 1.0e+6        # cap of kappa

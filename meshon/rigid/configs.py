@@ -112,10 +112,16 @@ class Step2Config:
 
 @dataclass(frozen=True)
 class Step3Config:
-    iterations: int
-    lr_rotation: float
-    lr_translation: float  # region units
-    lr_scale: float  # on log(scale)
+    optimizer: Literal["adam", "newton"]  # the paper's Adam | Gauss-Newton in the pose (meshon.rigid.pose_newton)
+    iterations: int  # adam: its steps | newton: cap of the descent at the first kappa
+    lr_rotation: float  # adam
+    lr_translation: float  # adam, region units
+    lr_scale: float  # adam, on log(scale)
+    convergence_tol: float  # newton: a descent ends when an accepted step lowers L by less than this fraction
+    trust_radius: float  # newton: the largest vertex move of a step, region units
+    trust_turn: float  # newton: the largest turn (radians) and log-scale change of a step
+    newton_damping: float  # newton: times the Hessian's mean diagonal, added to it
+    ccd_fraction: float  # newton: a step's first try, as a fraction of the collision-free step size
     proximity_threshold: float  # l, region units (paper: 0.5)
     barrier_h: float  # h, region units (paper: 0.01)
     proximity_weight: float  # w_p (paper: 1)
@@ -128,6 +134,7 @@ class Step3Config:
     adaptive_stiffness: bool  # IPC's kappa initialization: one contact at balance_distance balances the proximity pull
     balance_distance: float  # as a fraction of h
     settle_iterations: int  # a last phase in which kappa decays geometrically (interior-point continuation)
+    settle_phases: int  # newton: the settle phase's kappa values, each a descent of settle_iterations / settle_phases
     settle_stiffness: float  # kappa is multiplied by this over the settle phase
     stiffness_growth: float  # IPC's adaptive stiffness: kappa *= growth after a fully rejected step (1: fixed)
     max_stiffness: float  # cap of kappa
@@ -144,9 +151,12 @@ class Step3Config:
         _positive("step3", lr_rotation=self.lr_rotation, lr_translation=self.lr_translation, lr_scale=self.lr_scale,
                   proximity_threshold=self.proximity_threshold, barrier_h=self.barrier_h, max_stiffness=self.max_stiffness,
                   min_separation=self.min_separation, settle_stiffness=self.settle_stiffness,
-                  balance_distance=self.balance_distance, max_points=self.max_points)
+                  balance_distance=self.balance_distance, max_points=self.max_points,
+                  convergence_tol=self.convergence_tol, trust_radius=self.trust_radius, trust_turn=self.trust_turn,
+                  settle_phases=self.settle_phases)
         _non_negative("step3", iterations=self.iterations, proximity_weight=self.proximity_weight,
-                      barrier_weight=self.barrier_weight, barrier_edge_spacing=self.barrier_edge_spacing,
+                      newton_damping=self.newton_damping, barrier_weight=self.barrier_weight,
+                      barrier_edge_spacing=self.barrier_edge_spacing,
                       settle_iterations=self.settle_iterations, max_backtracks=self.max_backtracks,
                       alternative_starts=self.alternative_starts)
         require(self.ipc_margin > self.barrier_h,
@@ -154,3 +164,7 @@ class Step3Config:
         require(self.min_separation < self.barrier_h,
                 f"step3.min_separation ({self.min_separation}) must be below step3.barrier_h ({self.barrier_h})")
         require(self.stiffness_growth >= 1, f"step3.stiffness_growth must be >= 1, got {self.stiffness_growth}")
+        require(0 < self.ccd_fraction <= 1, f"step3.ccd_fraction must be in (0, 1], got {self.ccd_fraction}")
+        require(self.optimizer == "adam" or self.barrier == "ipc",
+                "step3.optimizer=newton needs the barrier's Hessian, which only step3.barrier=ipc provides: "
+                "with step3.barrier=paper set step3.optimizer=adam")

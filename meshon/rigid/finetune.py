@@ -6,10 +6,13 @@ Minimizes L = w_p L_p + kappa L_IPC from the intersection-free Step-2 pose. ``ba
 the accessory vertices, optionally with points along accessory edges and the symmetric term over
 base vertices (``barrier_sides: both``; :mod:`meshon.contact.vertex_barrier`). kappa starts where
 one contact balances the proximity pull and doubles after a blocked step (IPC's adaptive
-stiffness). Every Adam step goes through the safe-step acceptor (:mod:`meshon.contact.safe_step`):
-the straight-line motion of the accessory vertices to the new pose must be collision-free by
-continuous collision detection (``ccd``) with a separation of at least ``min_separation``, and the
-new pose must pass the exact intersection test; otherwise the step is halved up to
+stiffness). ``optimizer: adam`` (default) is the paper's; ``optimizer: newton`` descends by
+Gauss-Newton steps in the seven pose parameters (:mod:`meshon.rigid.pose_newton`: converged in
+tens of iterations, each step line-searched under the same checks). Every Adam step goes
+through the safe-step acceptor (:mod:`meshon.contact.safe_step`): the straight-line motion of
+the accessory vertices to the new pose must be collision-free by continuous collision detection
+(``ccd``) with a separation of at least ``min_separation``, and the new pose must pass the exact
+intersection test; otherwise the step is halved up to
 ``max_backtracks`` times, then the plain gradient direction is tried, then the step is skipped.
 A last settle phase lets kappa decay geometrically (interior-point continuation) and keeps the
 tightest accepted pose.
@@ -21,6 +24,8 @@ one that ends tightest.
 """
 
 import logging
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +47,7 @@ from meshon.losses.proximity import proximity_loss
 from meshon.rigid.configs import Step3Config
 from meshon.rigid.objective import RigidDistances
 from meshon.rigid.parameters import PoseParameters
+from meshon.rigid.pose_newton import newton_finetune
 from meshon.rigid.tight_fit import make_optimizer
 
 log = logging.getLogger(__name__)
@@ -96,16 +102,7 @@ class RigidStep:
         return PoseParameters.pose_of(self.state(alpha)).apply(self.run.problem.accessory_vertices)
 
     def admissible(self, alpha: float) -> bool:
-        """The exact intersection test; without CCD (the ablation of the path guarantee) only the end pose's
-        crossings and separation, leaving containment and tunnelling to the final certificate."""
-        run = self.run
-        pose = PoseParameters.pose_of(self.state(alpha))
-        if run.ccd is None:
-            world = pose.apply(run.problem.accessory_vertices)
-            if run.potential.min_distance(world, PosedAccessory(run.problem, pose)) < run.cfg.min_separation:
-                return False
-            return not run.test.intersects(pose, containment=False)
-        return not run.test.intersects(pose)
+        return self.run.admissible(PoseParameters.pose_of(self.state(alpha)))
 
     def backtrack(self, alpha: float) -> float:
         return 0.5 * alpha
@@ -127,7 +124,7 @@ class _Finetune:
     params: PoseParameters
     potential: ContactPotential
     ccd: ContinuousCollision | None
-    test: IntersectionTest
+    admissible: Callable[[Pose], bool]  # the end-pose test of a step (:func:`end_pose_test`)
     distances: RigidDistances
     kappa: float
     accepted: Pose
@@ -206,8 +203,24 @@ class _Finetune:
         self.optimizer.state.clear()
 
 
+def end_pose_test(problem: CompositionProblem, cfg: Step3Config, potential: ContactPotential,
+                  test: IntersectionTest, ccd: ContinuousCollision | None) -> Callable[[Pose], bool]:
+    """Whether a step may end at a pose: the exact intersection test; without CCD (the ablation of the path
+    guarantee) only the end pose's crossings and separation, leaving containment and tunnelling to the final
+    certificate."""
+    def admissible(pose: Pose) -> bool:
+        if ccd is None:
+            world = pose.apply(problem.accessory_vertices)
+            if potential.min_distance(world, PosedAccessory(problem, pose)) < cfg.min_separation:
+                return False
+            return not test.intersects(pose, containment=False)
+        return not test.intersects(pose)
+    return admissible
+
+
 def finetune_one(problem: CompositionProblem, pose: Pose, cfg: Step3Config, progress: bool = False) -> StageResult:
     """Step 3 from the intersection-free ``pose``; every returned or visited pose is exact-checked."""
+    tic = time.perf_counter()
     test = IntersectionTest(problem)
     if test.intersects(pose):
         raise IntersectingStart("step3: the start pose intersects the base (Step 3 needs Step 2's free pose)")
@@ -217,20 +230,31 @@ def finetune_one(problem: CompositionProblem, pose: Pose, cfg: Step3Config, prog
     if cfg.adaptive_stiffness:
         kappa = max(kappa, balancing_stiffness(distances, params, cfg))
     ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation, cfg.ccd_tolerance) if cfg.ccd else None
-    run = _Finetune(problem, cfg, params, contact_potential(problem, pose, cfg), ccd, test, distances, kappa, pose)
-
-    iterates = run.descend(cfg.iterations, None, "step3 rigid finetune", progress)
-    best = min(iterates, key=lambda item: item.loss)
-    if cfg.settle_iterations > 0:
-        # interior-point continuation: from the best pose, let kappa decay so contacts close in;
-        # every iterate is still exact-checked, and the tightest (lowest L_p) one is kept
-        run.restart_from(best.pose)
-        settled = run.descend(cfg.settle_iterations, cfg.settle_stiffness ** (1.0 / cfg.settle_iterations),
-                              "step3 settle", progress)
-        best = min([best, *settled], key=lambda item: item.proximity)
-    log.info("step3: loss %.4g, L_p %.4g, %d steps rejected", best.loss, best.proximity, run.rejected)
-    return StageResult(best.pose, run.history, {"final_loss": best.loss, "final_proximity": best.proximity,
-                                                "rejected_steps": run.rejected, "final_barrier_stiffness": run.kappa})
+    potential = contact_potential(problem, pose, cfg)
+    admissible = end_pose_test(problem, cfg, potential, test, ccd)
+    if cfg.optimizer == "newton":
+        assert isinstance(potential, IPCBarrier)  # Step3Config: newton needs barrier=ipc
+        end, newton = newton_finetune(problem, pose, cfg, distances, potential, ccd, admissible, kappa, progress)
+        best, history, rejected, final_kappa = (_Iterate(end.loss, end.proximity, end.pose), newton.history,
+                                                newton.rejected, newton.kappa)
+    else:
+        run = _Finetune(problem, cfg, params, potential, ccd, admissible, distances, kappa, pose)
+        iterates = run.descend(cfg.iterations, None, "step3 rigid finetune", progress)
+        best = min(iterates, key=lambda item: item.loss)
+        if cfg.settle_iterations > 0:
+            # interior-point continuation: from the best pose, let kappa decay so contacts close in;
+            # every iterate is still exact-checked, and the tightest (lowest L_p) one is kept
+            run.restart_from(best.pose)
+            settled = run.descend(cfg.settle_iterations, cfg.settle_stiffness ** (1.0 / cfg.settle_iterations),
+                                  "step3 settle", progress)
+            best = min([best, *settled], key=lambda item: item.proximity)
+        history, rejected, final_kappa = run.history, run.rejected, run.kappa
+    iterations = len(history["step"])
+    log.info("step3 (%s): loss %.4g, L_p %.4g after %d iterations, %d steps rejected, %.1f s", cfg.optimizer,
+             best.loss, best.proximity, iterations, rejected, time.perf_counter() - tic)
+    return StageResult(best.pose, history, {"final_loss": best.loss, "final_proximity": best.proximity,
+                                            "rejected_steps": rejected, "final_barrier_stiffness": final_kappa,
+                                            "iterations": iterations})
 
 
 def rigid_finetune(problem: CompositionProblem, start: StageStart, cfg: Step3Config, *,

@@ -98,6 +98,20 @@ class RigidDistances:
         nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(points)))
         return acc_sq, fill_far(len(self.region_points), rids, ((points - nearest) ** 2).sum(-1), self.threshold)
 
+    def nearest_pairs(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, int]:
+        """The entries of L_p at a fixed pose that can lie within l: their points on the accessory (M, 3) (posed
+        vertices, then the accessory's nearest points to region points), each one's residual from its nearest
+        point on the other side (M, 3), and how many entries lie provably beyond l (each adds l^2)."""
+        x = pose.apply(self.acc_local)
+        ids = self.region.candidates(x, self.threshold)
+        vertices = x[ids]
+        rids = self._region_candidates(pose)
+        points = self.region_points[rids]
+        nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(points)))
+        far = (len(x) - len(ids)) + (len(self.region_points) - len(rids))
+        return np.concatenate([vertices, nearest]), np.concatenate([vertices - self.region.nearest(vertices),
+                                                                    nearest - points]), far
+
     def proximity_values(self, poses: list[Pose], threshold: float) -> np.ndarray:
         """L_p (P,) of many fixed poses, as :meth:`proximity_value`, with one BVH query per side for all."""
         if not poses:

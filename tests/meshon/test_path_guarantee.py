@@ -32,8 +32,9 @@ def test_step3_without_ccd_jumps_through_a_wall_and_the_certificate_sees_it(cfg)
     problem = _bead_outside_a_walled_core()
     start = problem.frames.matrix_to_pose(np.eye(4))
     assert pose_metrics(problem, start)["intersection_free"]
-    # steps of 0.1 region units, 7x the bead's diameter plus its gap to the wall: one step can pass it
-    big_steps = {**cfg["step3"], "lr_translation": 0.1, "iterations": 30, "settle_iterations": 0,
+    # Adam's steps of 0.1 region units, 7x the bead's diameter plus its gap to the wall: one step can pass it
+    # (Newton's steps, within a trust radius of 0.02, cannot)
+    big_steps = {**cfg["step3"], "optimizer": "adam", "lr_translation": 0.1, "iterations": 30, "settle_iterations": 0,
                  "alternative_starts": 0}
     ends = {ccd: pose_metrics(problem, rigid_finetune(problem, StageStart(start),
                                                       Step3Config(**{**big_steps, "ccd": ccd})).pose)
