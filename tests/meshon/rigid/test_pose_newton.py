@@ -16,7 +16,15 @@ from meshon.rigid.configs import Step3Config
 from meshon.rigid.finetune import rigid_finetune
 from meshon.rigid.objective import RigidDistances
 from meshon.rigid.parameters import PoseParameters
-from meshon.rigid.pose_newton import PoseObjective, largest_move, moved, newton_step, pose_rows, vertex_jacobian
+from meshon.rigid.pose_newton import (
+    PoseObjective,
+    largest_move,
+    moved,
+    newton_step,
+    pose_rows,
+    trust_factor,
+    vertex_jacobian,
+)
 
 
 def test_the_local_coordinates_move_points_as_their_jacobian_says():
@@ -38,12 +46,26 @@ def test_the_local_coordinates_move_points_as_their_jacobian_says():
     assert np.isclose(moved(pose, np.zeros(7), pivot).matrix(), pose.matrix()).all()
 
 
+def test_the_trust_region_bounds_every_vertex_move_the_turn_and_the_scale_change():
+    reach, radius, turn = 0.5, 0.02, 0.1
+    shift = np.array([0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
+    assert np.isclose(largest_move(shift * trust_factor(shift, reach, radius, turn), reach), radius)
+    spin = np.array([2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # a short lever: the turn bound binds first
+    assert np.isclose(np.linalg.norm(spin[:3] * trust_factor(spin, 0.001, radius, turn)), turn)
+    growth = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0])
+    assert np.isclose(abs(growth[6] * trust_factor(growth, 0.001, radius, turn)), turn)
+    small = np.full(7, 1e-6)
+    assert trust_factor(small, reach, radius, turn) == 1.0 and trust_factor(np.zeros(7), reach, radius, turn) == 1.0
+
+
 def test_a_newton_step_descends_even_on_an_indefinite_hessian():
     gradient = np.array([1.0, -2.0, 0.5, 0.0, 0.0, 1.0, 0.0])
     spd = np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
     assert np.allclose(newton_step(gradient, spd, 0.0), -gradient / np.diag(spd))
     indefinite = -spd
     assert np.allclose(newton_step(gradient, indefinite, 0.0), -gradient)  # not a descent: the gradient instead
+    nothing = newton_step(np.zeros(7), np.zeros((7, 7)), 1e-9)  # no pair within l, no contact: no step, no NaN
+    assert np.array_equal(nothing, np.zeros(7))
 
 
 def test_the_pose_objective_is_steps_3_loss_with_its_gradient(torus_problem, torus_chain, cfg):
