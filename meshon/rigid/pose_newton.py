@@ -16,16 +16,15 @@ with the Hessian (7, 7) of L = w_p L_p + kappa L_IPC formed as IPC forms it:
 - L_IPC: ipctk's PSD-projected Hessian in the accessory's vertices, J^T H J with J (3V, 7).
 
 The step (scaled so that no vertex moves farther than ``trust_radius`` and the pose turns and
-scales by at most ``trust_turn``) is line-searched: its
-first try is a fraction ``ccd_fraction`` of ipctk's collision-free step size on the straight
-vertex motion, then it halves until the pose's straight motion passes the continuous collision
-check, the exact intersection test and sufficient decrease (Armijo). kappa then falls
+scales by at most ``trust_turn``) is line-searched: its first try is a fraction ``ccd_fraction``
+of ipctk's collision-free step size on the straight vertex motion, then it halves until the
+pose's straight motion passes the continuous collision check, the exact intersection test and
+sufficient decrease (Armijo). kappa then falls
 geometrically in ``settle_phases`` phases (interior-point continuation, as the Adam version's
 settle phase) and the tightest accepted pose wins. Every phase ends once an accepted step lowers
 L by less than ``convergence_tol`` (relative), at its iteration cap, or after two blocked steps.
 """
 
-import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -40,8 +39,6 @@ from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import PosedAccessory
 from meshon.rigid.configs import Step3Config
 from meshon.rigid.objective import RigidDistances
-
-log = logging.getLogger(__name__)
 
 POSE_DOF = 7  # rotation (3), translation (3), log-scale (1)
 ARMIJO = 1e-4  # sufficient decrease of the line search (c1)
