@@ -66,20 +66,22 @@ def collision_free_fraction(start: np.ndarray, end: np.ndarray, checks: Sequence
 
 
 def safe_step(start: np.ndarray, candidates: StepCandidates, checks: Sequence[PathCheck], max_backtracks: int,
-              ccd_fraction: float = 1.0) -> float:
+              ccd_fraction: float = 1.0, first_try_from_bound: bool = False) -> float:
     """The accepted fraction alpha of the proposed step (0: rejected); see the module docstring.
 
     ``start`` (V, 3) is the accepted state; ``checks`` the continuous collision checks every path
-    must pass (none: the end state's test alone).
+    must pass (none: the end state's test alone). ``first_try_from_bound``: a family that is not
+    straight also starts at ``ccd_fraction`` of the bound of its straight end motion (a guess: each
+    try's own path is still checked), instead of at alpha = 1.
     """
     alpha = 1.0
-    if checks and candidates.straight:
+    if checks and (candidates.straight or first_try_from_bound):
         t = collision_free_fraction(start, candidates.positions(1.0), checks)
         alpha = 1.0 if t >= 1.0 else ccd_fraction * t
     for _ in range(max_backtracks + 1):
-        path_free = candidates.straight or all(check.step_is_free(start, candidates.positions(alpha))
-                                               for check in checks)
-        if alpha > 0 and path_free and candidates.admissible(alpha):
+        path_free = alpha > 0 and (candidates.straight or all(check.step_is_free(start, candidates.positions(alpha))
+                                                              for check in checks))
+        if path_free and candidates.admissible(alpha):
             return alpha
         alpha = candidates.backtrack(alpha)
     return 0.0

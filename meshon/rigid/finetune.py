@@ -12,8 +12,8 @@ tens of iterations, each step line-searched under the same checks). Every Adam s
 through the safe-step acceptor (:mod:`meshon.contact.safe_step`): the straight-line motion of
 the accessory vertices to the new pose must be collision-free by continuous collision detection
 (``ccd``) with a separation of at least ``min_separation``, and the new pose must pass the exact
-intersection test; otherwise the step is halved up to
-``max_backtracks`` times, then the plain gradient direction is tried, then the step is skipped.
+intersection test; otherwise the step is halved up to ``max_backtracks`` times, then the plain
+gradient direction is tried, then the step is skipped.
 A last settle phase lets kappa decay geometrically (interior-point continuation) and keeps the
 tightest accepted pose.
 

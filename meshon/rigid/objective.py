@@ -90,27 +90,31 @@ class RigidDistances:
         region_sq = region_sq.reshape(len(batch), n_region)  # (P, Nr)
         return masked_squared(acc_sq, threshold).sum(1) + masked_squared(region_sq, threshold).sum(1)
 
-    def squared_terms(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
-        """Numpy version of :meth:`proximity_terms` at a fixed pose (no gradient)."""
-        acc_sq = self.region.squared_distances_array(pose.apply(self.acc_local), self.threshold)
-        rids = self._region_candidates(pose)
-        points = self.region_points[rids]
-        nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(points)))
-        return acc_sq, fill_far(len(self.region_points), rids, ((points - nearest) ** 2).sum(-1), self.threshold)
-
-    def nearest_pairs(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, int]:
-        """The entries of L_p at a fixed pose that can lie within l: their points on the accessory (M, 3) (posed
-        vertices, then the accessory's nearest points to region points), each one's residual from its nearest
-        point on the other side (M, 3), and how many entries lie provably beyond l (each adds l^2)."""
+    def _nearest(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """At a fixed pose, the entries that can lie within l: accessory ids (A,), their posed vertices (A, 3) and
+        residuals to the region (A, 3); region ids (R,), their nearest points on the accessory (R, 3) and
+        residuals to them (R, 3)."""
         x = pose.apply(self.acc_local)
         ids = self.region.candidates(x, self.threshold)
         vertices = x[ids]
         rids = self._region_candidates(pose)
         points = self.region_points[rids]
-        nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(points)))
-        far = (len(x) - len(ids)) + (len(self.region_points) - len(rids))
-        return np.concatenate([vertices, nearest]), np.concatenate([vertices - self.region.nearest(vertices),
-                                                                    nearest - points]), far
+        nearest = pose.apply(self._nearest_on_accessory_local(pose.inverse_apply(points)))  # on the accessory
+        return ids, vertices, vertices - self.region.nearest(vertices), rids, nearest, nearest - points
+
+    def squared_terms(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        """Numpy version of :meth:`proximity_terms` at a fixed pose (no gradient)."""
+        ids, _, acc_residual, rids, _, region_residual = self._nearest(pose)
+        return (fill_far(len(self.acc_local), ids, (acc_residual**2).sum(-1), self.threshold),
+                fill_far(len(self.region_points), rids, (region_residual**2).sum(-1), self.threshold))
+
+    def nearest_pairs(self, pose: Pose) -> tuple[np.ndarray, np.ndarray, int]:
+        """The entries of L_p at a fixed pose that can lie within l: their points on the accessory (M, 3) (posed
+        vertices, then the accessory's nearest points to region points), each one's residual from its nearest
+        point on the other side (M, 3), and how many entries lie provably beyond l (each adds l^2)."""
+        ids, vertices, acc_residual, rids, nearest, region_residual = self._nearest(pose)
+        far = (len(self.acc_local) - len(ids)) + (len(self.region_points) - len(rids))
+        return np.concatenate([vertices, nearest]), np.concatenate([acc_residual, region_residual]), far
 
     def proximity_values(self, poses: list[Pose], threshold: float) -> np.ndarray:
         """L_p (P,) of many fixed poses, as :meth:`proximity_value`, with one BVH query per side for all."""

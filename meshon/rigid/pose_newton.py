@@ -16,12 +16,12 @@ with the Hessian (7, 7) of L = w_p L_p + kappa L_IPC formed as IPC forms it:
 - L_IPC: ipctk's PSD-projected Hessian in the accessory's vertices, J^T H J with J (3V, 7).
 
 The step (scaled so that no vertex moves farther than ``trust_radius`` and the pose turns and
-scales by at most ``trust_turn``) is line-searched: its first try is a fraction ``ccd_fraction``
-of ipctk's collision-free step size on the straight vertex motion, then it halves until the
-pose's straight motion passes the continuous collision check, the exact intersection test and
-sufficient decrease (Armijo). kappa then falls
-geometrically in ``settle_phases`` phases (interior-point continuation, as the Adam version's
-settle phase) and the tightest accepted pose wins. Every phase ends once an accepted step lowers
+scales by at most ``trust_turn``) is line-searched by the safe-step acceptor
+(:mod:`meshon.contact.safe_step`): its first try is a fraction ``ccd_fraction`` of ipctk's
+collision-free step size on the straight vertex motion, then it halves until the pose's straight
+motion passes the continuous collision check, the exact intersection test and sufficient
+decrease (Armijo). kappa then falls geometrically in ``settle_phases`` phases (interior-point
+continuation, as the Adam version's settle phase) and the tightest accepted pose wins. Every phase ends once an accepted step lowers
 L by less than ``convergence_tol`` (relative), at its iteration cap, or after two blocked steps.
 """
 
@@ -34,6 +34,7 @@ from tqdm import tqdm
 
 from meshon.contact.ccd import BaseContactPath, ContinuousCollision
 from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.contact.safe_step import safe_step
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import PosedAccessory
@@ -153,6 +154,36 @@ class PoseObjective:
         return result
 
 
+class PoseStep:
+    """The poses along a Newton step q from an evaluated pose (a :class:`~meshon.contact.safe_step.StepCandidates`):
+    a turn does not move vertices on straight lines, so every alpha gets its own path check; a pose is admissible
+    if it passes the end-pose test and sufficient decrease (Armijo)."""
+
+    straight = False
+
+    def __init__(self, run: "NewtonFinetune", start: Evaluation, q: np.ndarray, pivot: np.ndarray) -> None:
+        self.run, self.start, self.q, self.pivot = run, start, q, pivot
+        self.slope = float(start.derivatives()[0] @ q)
+        self.trials: dict[float, Evaluation] = {}  # the evaluated admissible poses, by alpha
+
+    def pose(self, alpha: float) -> Pose:
+        return moved(self.start.pose, alpha * self.q, self.pivot)
+
+    def positions(self, alpha: float) -> np.ndarray:
+        return self.pose(alpha).apply(self.run.problem.accessory_vertices)
+
+    def admissible(self, alpha: float) -> bool:
+        pose = self.pose(alpha)
+        if not self.run.admissible(pose):
+            return False
+        trial = self.run.objective(pose, self.run.kappa)
+        self.trials[alpha] = trial
+        return trial.loss <= self.start.loss + ARMIJO * alpha * self.slope
+
+    def backtrack(self, alpha: float) -> float:
+        return 0.5 * alpha
+
+
 @dataclass
 class NewtonFinetune:
     """One Step-3 run by Gauss-Newton: the objective, the checks, kappa, the rejected steps and the history."""
@@ -168,27 +199,17 @@ class NewtonFinetune:
                                                                      ("loss", "proximity", "barrier", "step", "stiffness")})
 
     def line_search(self, start: Evaluation, q: np.ndarray, pivot: np.ndarray) -> Evaluation | None:
-        """The accepted pose along q from ``start`` (None: blocked)."""
-        cfg, vertices = self.cfg, self.problem.accessory_vertices
-        x0 = start.pose.apply(vertices)
-        slope = float(start.derivatives()[0] @ q)
-        check = None
-        alpha = 1.0
-        if self.ccd is not None:
-            check = BaseContactPath(self.ccd, self.problem.accessory_faces, PosedAccessory(self.problem, start.pose))
-            bound = check.stepsize(x0, moved(start.pose, q, pivot).apply(vertices))  # of the straight vertex motion
-            alpha = 1.0 if bound >= 1.0 else cfg.ccd_fraction * bound
-        for _ in range(cfg.max_backtracks + 1):
-            if alpha <= 0.0:
-                return None
-            pose = moved(start.pose, alpha * q, pivot)
-            if (check is None or check.step_is_free(x0, pose.apply(vertices))) and self.admissible(pose):
-                trial = self.objective(pose, self.kappa)
-                if trial.loss <= start.loss + ARMIJO * alpha * slope:
-                    self.history["step"].append(alpha)
-                    return trial
-            alpha *= 0.5
-        return None
+        """The accepted pose along q from ``start`` (None: blocked), through the safe-step acceptor."""
+        cfg = self.cfg
+        checks = [] if self.ccd is None else [BaseContactPath(self.ccd, self.problem.accessory_faces,
+                                                              PosedAccessory(self.problem, start.pose))]
+        step = PoseStep(self, start, q, pivot)
+        alpha = safe_step(start.pose.apply(self.problem.accessory_vertices), step, checks, cfg.max_backtracks,
+                          cfg.ccd_fraction, first_try_from_bound=True)
+        if alpha <= 0.0:
+            return None
+        self.history["step"].append(alpha)
+        return step.trials[alpha]
 
     def descend(self, pose: Pose, iterations: int, desc: str, progress: bool) -> list[Evaluation]:
         """Newton steps at the current kappa from ``pose`` until converged; returns every accepted iterate."""
