@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.meshon-installed
 TORCH := torch==2.13.0
-DEB_PACKAGES := libusb-1.0-0 libgl1 libgomp1   # shared libraries the Open3D wheel links against
+DEB_PACKAGES := libusb-1.0-0 libgl1 libgomp1 libx11-6   # shared libraries the Open3D and FCPW wheels link against
 # the headless browser of the viewer.html test
 TEST_DEB_PACKAGES := chromium
 # three.js of viewer.html, from the npm registry (0.170: its module build is one self-contained file)
@@ -34,7 +34,7 @@ system-deps:  ## install (as root) or demand the Debian packages Open3D needs (a
 	optional=""; for p in $(TEST_DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || optional="$$optional $$p"; done; \
 	if [ -z "$$missing$$optional" ]; then exit 0; fi; \
 	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing $$optional; \
-	elif [ -n "$$missing" ]; then echo "error: Open3D needs the Debian packages:$$missing"; \
+	elif [ -n "$$missing" ]; then echo "error: Open3D and FCPW need the Debian packages:$$missing"; \
 	     echo "       install them with: sudo apt-get install -y$$missing"; exit 1; \
 	else echo "note: the viewer.html browser test is skipped without:$$optional (sudo apt-get install -y$$optional)"; fi
 

@@ -12,7 +12,9 @@ l = 0.5 region units, then ``backward()`` to the pose parameters. Methods:
 * ``brute``        (a): the closest point on every triangle for every query, one batched torch computation;
 * ``bvh``          (b): the paper's tensorized median-split BVH (leaf_size 1000) in eager torch;
 * ``bvh_compiled`` (b'): (b) with its dense leaf kernel through ``torch.compile`` (not run by default);
-* ``ours``         (c): ``meshon.rigid.objective.RigidDistances`` (Embree closest points + torch);
+* ``ours``         (c): ``meshon.rigid.objective.RigidDistances`` on the default ``bvh.backend=auto`` (FCPW's
+                   closest points where it is installed, else Embree's) + torch;
+* ``ours_embree``  (c) with ``bvh.backend=embree``: the previous default, to compare in the same run (not run by default);
 * ``warp_cpu``, ``warp_cuda``: (c) with ``bvh.backend=warp`` on Warp's CPU or CUDA device (not run by default).
 
 All share the differentiable part (see ``benchmarks/distance_baselines.py``); their loss values
@@ -44,7 +46,7 @@ from benchmarks.common import REPO, load_config
 from benchmarks.distance_baselines import BaselineDistances
 from meshon.core.frames import Frames
 from meshon.core.mesh import TriangleMesh
-from meshon.core.problem import EMBREE, BVHConfig, RegionConfig
+from meshon.core.problem import BVHConfig, RegionConfig
 from meshon.geometry.bvh import TriangleBVH
 from meshon.geometry.normalize import build_problem
 from meshon.io.mesh import load_mesh
@@ -55,8 +57,10 @@ from meshon.rigid.parameters import PoseParameters
 BODY = REPO / "data" / "meshes" / "base_body_makehuman.obj"
 METHODS = {"brute": "(a) brute force, torch", "bvh": "(b) tensorized BVH, torch",
            "bvh_compiled": "(b') BVH, torch.compile'd leaves", "ours": "(c) ours",
-           "warp_cpu": "(c) ours on Warp's BVH, CPU", "warp_cuda": "(c) ours on Warp's BVH, CUDA"}
-WARP = {"warp_cpu": "cpu", "warp_cuda": "cuda"}  # methods: (c) with bvh.backend=warp on this device
+           "ours_embree": "(c) ours on Embree's BVH", "warp_cpu": "(c) ours on Warp's BVH, CPU", "warp_cuda": "(c) ours on Warp's BVH, CUDA"}
+# methods: (c) on another BVH backend than the default's
+BACKENDS = {"ours_embree": BVHConfig("embree", "auto", 0), "warp_cpu": BVHConfig("warp", "cpu", 0),
+            "warp_cuda": BVHConfig("warp", "cuda", 0)}
 THRESHOLD = 0.5  # l, region units
 LEAF_SIZE = 1000
 REGION_FRACTION = 0.05  # of the base's faces, nearest to the landmark
@@ -193,9 +197,9 @@ def make_distances(method: str, data: dict) -> tuple[Distances, PoseParameters, 
     """The distance object of ``method``, the pose parameters placing the accessory as in ``data``, and sizes."""
     base, acc, region = (TriangleMesh(data["vertices"], data["faces"]), TriangleMesh(data["acc_vertices"], data["acc_faces"]),
                          data["region"])
-    if method == "ours" or method in WARP:
-        paper_region = load_config(["region.points_per_accessory_vertex=0"])["region"]  # the paper's L_p: vertices only
-        bvh = BVHConfig("warp", WARP[method], 0) if method in WARP else EMBREE
+    if method == "ours" or method in BACKENDS:
+        cfg = load_config(["region.points_per_accessory_vertex=0"])  # the paper's L_p: vertices only
+        paper_region, bvh = cfg["region"], BACKENDS.get(method, BVHConfig(**cfg["bvh"]))
         problem = build_problem(base, acc, region, RegionConfig(**paper_region), bvh=bvh)
         distances = RigidDistances.build(problem, None, 0, THRESHOLD)
         frames, n_region = problem.frames, len(problem.region_vertex_ids)
@@ -227,7 +231,8 @@ def evaluate(distances: Distances, params: PoseParameters) -> tuple[float, torch
 
 
 def ours_breakdown(distances: RigidDistances, params: PoseParameters) -> dict:
-    """Milliseconds of one evaluation of (c) by part: the two Embree searches, the rest of forward, backward."""
+    """Milliseconds of one evaluation of (c) by part: the two BVH searches (FCPW's or Embree's; the keys keep
+    their first names), the rest of forward, backward."""
     spent = {"embree_region_ms": 0.0, "embree_accessory_ms": 0.0}
 
     def timed(bvh: TriangleBVH, key: str) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
@@ -295,7 +300,7 @@ def run_case(case: dict) -> dict:
         if case["method"] in ("bvh", "bvh_compiled"):
             result["bvh_leaves"] = {"region": len(distances.region_bvh.ranges), "accessory": len(distances.acc_bvh.ranges)}
             result["bvh_pairs"] = {side: vars(s) for side, s in distances.stats.items()}
-        if case["method"] == "ours":
+        if case["method"] in ("ours", "ours_embree"):
             result["breakdown"] = ours_breakdown(distances, params)
     except (MemoryError, RuntimeError) as exc:
         if not isinstance(exc, MemoryError) and "alloc" not in str(exc).lower():
@@ -408,7 +413,7 @@ def machine_info() -> dict:
 
 
 STYLES = {"brute": ("tab:red", "o-"), "bvh": ("tab:blue", "s-"), "bvh_compiled": ("tab:blue", "s--"),
-          "ours": ("tab:green", "^-"), "warp_cpu": ("tab:purple", "v-"), "warp_cuda": ("tab:purple", "v--")}
+          "ours": ("tab:green", "^-"), "ours_embree": ("tab:green", "^--"), "warp_cpu": ("tab:purple", "v-"), "warp_cuda": ("tab:purple", "v--")}
 
 
 def plot(results: list[dict], path: Path) -> None:
@@ -495,8 +500,8 @@ def markdown_tables(results: list[dict]) -> str:
         lines.append("| " + " | ".join(row) + " |")
     parts = [(t, h["ours"]) for t, h in sorted(by_size.items()) if h.get("ours", {}).get("status") == "ok"]
     if parts:
-        lines += ["", "| base faces | (c) searched accessory / region vertices | Embree, accessory -> region ms "
-                  "| Embree, region -> accessory ms | rest of forward ms | backward ms |", "|---|---|---|---|---|---|"]
+        lines += ["", "| base faces | (c) searched accessory / region vertices | BVH search, accessory -> region ms "
+                  "| BVH search, region -> accessory ms | rest of forward ms | backward ms |", "|---|---|---|---|---|---|"]
         for _, r in parts:
             b = r["breakdown"]
             lines.append(f"| {r['base_faces']:,} | {b['searched_accessory_vertices']:,} / {b['searched_region_vertices']:,} "

@@ -10,6 +10,7 @@ that ``output_dir`` and ``store_dir`` can be written. Errors are :class:`InputEr
 import logging
 import tempfile
 from collections.abc import Sequence
+from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
@@ -74,13 +75,17 @@ def check_device(name: str) -> None:
 
 
 def check_bvh(bvh: "BVHConfig") -> None:
-    """``bvh.backend=warp`` needs warp-lang, and ``bvh.device=cuda`` a GPU that Warp sees (checked before Init)."""
+    """``bvh.backend=fcpw`` needs fcpw, ``warp`` warp-lang, and ``bvh.device=cuda`` a GPU that Warp sees (checked
+    before Init)."""
+    if bvh.backend == "fcpw" and find_spec("fcpw") is None:
+        raise ConfigError("bvh.backend=fcpw needs fcpw: pip install fcpw (wheels for x86-64 and macOS; "
+                          "or bvh.backend=auto)")
     if bvh.backend != "warp":
         return
     try:
         from meshon.geometry.warp_bvh import warp_device
     except ImportError:
-        raise ConfigError("bvh.backend=warp needs warp-lang: pip install 'meshon[gpu]' (or bvh.backend=embree)") from None
+        raise ConfigError("bvh.backend=warp needs warp-lang: pip install 'meshon[gpu]' (or bvh.backend=auto)") from None
     try:
         warp_device(bvh.device)
     except RuntimeError as error:

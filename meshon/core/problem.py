@@ -35,18 +35,21 @@ class RegionConfig:
 
 
 BVH_DEVICES = ("auto", "cpu", "cuda")
+BVH_BACKENDS = ("auto", "embree", "fcpw", "warp")
 
 
 @dataclass(frozen=True)
 class BVHConfig:
     """Which BVH answers the triangle queries (``conf/bvh``; :mod:`meshon.geometry.backend`)."""
 
-    backend: Literal["embree", "warp"]  # embree: Open3D's RaycastingScene (CPU) | warp: wp.Mesh (the `gpu` extra)
+    backend: Literal["auto", "embree", "fcpw", "warp"]  # auto: fcpw where it is installed, else embree |
+    # embree: Open3D's RaycastingScene (CPU) | fcpw: FCPW's closest points, Embree's rays (CPU) | warp: wp.Mesh
     device: str  # warp's device: auto (cuda when there is a GPU, else cpu) | cpu | cuda | cuda:<n>
-    threads: int  # Embree query threads (0: all cores); Warp's CPU kernels are serial
+    threads: int  # Embree query threads (0: all cores); FCPW's closest points use every core, Warp's CPU kernels one
 
     def __post_init__(self) -> None:
-        require(self.backend in ("embree", "warp"), f"bvh.backend must be embree or warp, got {self.backend!r}")
+        require(self.backend in BVH_BACKENDS,
+                f"bvh.backend must be {', '.join(BVH_BACKENDS[:-1])} or {BVH_BACKENDS[-1]}, got {self.backend!r}")
         require(self.device in BVH_DEVICES or self.device.startswith("cuda:"),
                 f"bvh.device must be auto, cpu, cuda or cuda:<n>, got {self.device!r}")
         require(self.threads >= 0, f"bvh.threads must be >= 0, got {self.threads}")

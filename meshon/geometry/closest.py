@@ -7,6 +7,8 @@ triangle found, so two backends that find the same triangle agree to float64 rou
 distances a stage differentiates do not carry the search's float32 noise.
 """
 
+from collections.abc import Callable
+
 import numpy as np
 
 DEGENERATE = 1e-12  # sin^2 of the triangle's angle at v0 below this: degenerate, the BVH's weights are kept
@@ -31,10 +33,12 @@ class NearestPoints:
         return np.linalg.norm(points - self.closest_points(points), axis=1)
 
 
-def closest_barycentrics(points: np.ndarray, triangles: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+def closest_barycentrics(points: np.ndarray, triangles: np.ndarray,
+                         fallback: np.ndarray | Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """Barycentric weights (N, 3) of the closest point of each triangle (N, 3, 3) to each point (N, 3).
 
-    Degenerate triangles (zero area) keep their ``fallback`` weights (N, 3) (the BVH's).
+    Degenerate triangles (zero area) keep their ``fallback`` weights (the BVH's): an (N, 3) array, or
+    a function giving the (K, 3) weights of the rows (K,) it is asked for.
     """
     p = np.asarray(points, np.float64)
     tri = np.asarray(triangles, np.float64)
@@ -55,7 +59,8 @@ def closest_barycentrics(points: np.ndarray, triangles: np.ndarray, fallback: np
     out = np.stack([1.0 - v - w, v, w], axis=1)
     bad = ~np.isfinite(out).all(axis=1) | (ab_ab * ac_ac - ab_ac * ab_ac <= DEGENERATE * ab_ab * ac_ac)
     if bad.any():
-        out[bad] = np.asarray(fallback, np.float64)[bad]
+        rows = np.flatnonzero(bad)
+        out[rows] = fallback(rows) if callable(fallback) else np.asarray(fallback, np.float64)[rows]
     return out
 
 

@@ -13,47 +13,19 @@ from meshon.losses.proximity import proximity_loss
 from meshon.rigid.objective import RigidDistances
 from meshon.rigid.parameters import PoseParameters
 from tests.conftest import EXAMPLES
+from tests.meshon.geometry.bvh_agreement import TIE, assert_agrees_with_embree, queries
 
 wp = pytest.importorskip("warp", reason="warp-lang (the gpu extra) is not installed")
 from meshon.geometry.warp_bvh import WarpBVH, warp_device  # noqa: E402
 
 BUILT_INS = sorted(p.name for p in EXAMPLES.iterdir() if (p / "example.yaml").is_file())
-TIE = 1e-6  # of the mesh's bounding-box diagonal: two triangles this close to equally near are a tie
-
-
-def queries(vertices: np.ndarray, n: int, seed: int) -> np.ndarray:
-    """Points near the surface, inside, and far from it."""
-    rng = np.random.default_rng(seed)
-    diagonal = float(np.linalg.norm(np.ptp(vertices, axis=0)))
-    near = vertices[rng.integers(0, len(vertices), n)] + rng.normal(size=(n, 3)) * 0.02 * diagonal
-    far = vertices.mean(axis=0) + rng.normal(size=(n // 4, 3)) * 2.0 * diagonal
-    return np.vstack([near, far])
 
 
 @pytest.mark.parametrize("name", BUILT_INS)
 @pytest.mark.parametrize("part", ["base", "accessory"])
 def test_closest_points_and_segments_agree_with_embree(name, part):
     mesh = getattr(load_example(EXAMPLES / name), part)
-    embree, warp = TriangleBVH(mesh.vertices, mesh.faces), WarpBVH(mesh.vertices, mesh.faces, "cpu")
-    points = queries(mesh.vertices, 3000, seed=len(name))
-    face_e, _ = embree.closest(points)
-    face_w, bary_w = warp.closest(points)
-    assert np.allclose(bary_w.sum(axis=1), 1.0) and (bary_w > -1e-6).all()
-    d_e, d_w = embree.distance(points), warp.distance(points)
-    diagonal = mesh.bbox_diagonal
-    same = face_e == face_w
-    assert same.mean() > 0.5
-    # the same triangle: the same nearest point, exact in float64 on it (meshon.geometry.closest)
-    assert (np.abs(d_e - d_w)[same] <= 1e-9 * np.maximum(d_e[same], diagonal * 1e-6)).all()
-    # another triangle: a tie at the float32 precision of the search (shared edges and vertices, or equally near)
-    assert (np.abs(d_e - d_w)[~same] <= TIE * diagonal).all()
-    far = d_e > 0.01 * diagonal
-    assert np.median(np.abs(d_e - d_w)[far] / d_e[far]) < 1e-6
-    rng = np.random.default_rng(1)
-    ends = points + rng.normal(size=points.shape) * 0.05 * diagonal
-    first_e, first_w = embree.segments_first_face(points, ends), warp.segments_first_face(points, ends)
-    assert (embree.segments_hit(points, ends) == warp.segments_hit(points, ends)).mean() > 0.999
-    assert (first_e == first_w).mean() > 0.999
+    assert_agrees_with_embree(WarpBVH(mesh.vertices, mesh.faces, "cpu"), mesh.vertices, mesh.faces, seed=len(name))
 
 
 def test_a_refit_answers_as_a_fresh_build():
@@ -86,7 +58,7 @@ def test_the_proximity_loss_and_its_gradient_agree_on_a_problem_built_on_warp():
 def test_device_auto_is_the_cpu_without_a_gpu_and_cuda_is_refused_before_init():
     from flows.validate import check_bvh
 
-    with pytest.raises(ConfigError, match="bvh.backend must be embree or warp"):
+    with pytest.raises(ConfigError, match="bvh.backend must be auto, embree, fcpw or warp"):
         BVHConfig("optix", "auto", 0)
     with pytest.raises(ConfigError, match="bvh.device must be auto, cpu, cuda"):
         BVHConfig("warp", "gpu", 0)
