@@ -22,10 +22,10 @@ class FcpwBVH(TriangleBVH):
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, threads: int = 0) -> None:
         super().__init__(vertices, faces, threads)
-        self._scene_3d: "fcpw.scene_3D | None" = None
+        self._scene_3d: fcpw.scene_3D | None = None
 
     @property
-    def _fcpw(self) -> "fcpw.scene_3D":
+    def _fcpw(self) -> fcpw.scene_3D:
         if self._scene_3d is None:
             scene = fcpw.scene_3D()
             scene.set_object_count(1)
@@ -48,7 +48,7 @@ class FcpwBVH(TriangleBVH):
         return face, closest_barycentrics(points, self.vertices[self.faces[face]], lambda rows: _weights(hits, rows))
 
 
-def _weights(hits: "fcpw.interaction_3D_list", rows: np.ndarray) -> np.ndarray:
+def _weights(hits: fcpw.interaction_3D_list, rows: np.ndarray) -> np.ndarray:
     """FCPW's float32 weights (K, 3) of the given rows (K,): read only where the exact ones fall back on them."""
     uv = np.array([hits[int(i)].uv for i in rows], np.float64).reshape(-1, 2)
     return np.column_stack([uv[:, 0], uv[:, 1], 1.0 - uv[:, 0] - uv[:, 1]])
