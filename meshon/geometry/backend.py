@@ -34,9 +34,9 @@ def make_bvh(vertices: np.ndarray, faces: np.ndarray, config: BVHConfig = EMBREE
     if backend == "fcpw":
         try:
             from meshon.geometry.fcpw_bvh import FcpwBVH
-        except ImportError as error:
-            raise ImportError("bvh.backend=fcpw needs fcpw: pip install fcpw (wheels for x86-64 and macOS; "
-                              "or bvh.backend=embree)") from error
+        except ImportError as error:  # not installed, or a shared library it links missing (libX11)
+            raise ImportError(f"bvh.backend={config.backend} uses fcpw, which does not load ({error}): pip install "
+                              "fcpw (wheels for x86-64 and macOS), or bvh.backend=embree") from error
         return FcpwBVH(vertices, faces, config.threads)
     from meshon.geometry.bvh import TriangleBVH
 

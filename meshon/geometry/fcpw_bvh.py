@@ -1,13 +1,13 @@
 """The triangle queries of :class:`meshon.geometry.bvh.TriangleBVH` with FCPW's closest-point search.
 
 FCPW (Sawhney, *Fast Closest Point and Wide BVH*) traverses a wide, vectorized BVH on every core
-and answers the closest-point queries that dominate Steps 1-4 about twice as fast as Embree's
-point query through Open3D (docs/benchmarks/distance.md). The nearest triangle is found in
-float32, as with Embree, and its weights recomputed exactly in float64 on that triangle
-(:mod:`meshon.geometry.closest`), so both backends give the same distances up to ties between
-equally near triangles. Segment queries stay Open3D's ray casts (inherited). Both hierarchies are
-built on their first query only, so a mesh that is only ever ray-cast (the whole base, in Steps
-1-3) costs no FCPW build. FCPW's weights are (u, v, 1 - u - v) of (v0, v1, v2).
+and answers closest-point queries about twice as fast as Embree's point query through Open3D,
+which is most of a distance evaluation on a large base (docs/benchmarks/distance.md). The
+nearest triangle is found in float32, as with Embree, and its weights recomputed exactly in
+float64 on that triangle (:mod:`meshon.geometry.closest`), so both backends give the same
+distances up to ties between equally near triangles. Segment queries stay Open3D's ray casts
+(inherited). Both hierarchies are built on their first query only, so a mesh that is only ever
+ray-cast costs no FCPW build. FCPW's weights are (u, v, 1 - u - v) of (v0, v1, v2).
 """
 
 import fcpw

@@ -79,3 +79,12 @@ def test_auto_is_fcpw_where_it_is_installed_and_embree_elsewhere(monkeypatch):
     monkeypatch.setattr(validate, "find_spec", lambda name: None)
     with pytest.raises(ConfigError, match="bvh.backend=fcpw needs fcpw: pip install fcpw"):
         validate.check_bvh(BVHConfig("fcpw", "auto", 0))
+
+
+def test_an_fcpw_that_does_not_load_is_named_with_its_reason(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "meshon.geometry.fcpw_bvh", None)  # import fails, as without libX11
+    mesh = trimesh.creation.icosphere(1)
+    with pytest.raises(ImportError, match=r"bvh.backend=auto uses fcpw, which does not load .*bvh.backend=embree"):
+        make_bvh(mesh.vertices, mesh.faces, BVHConfig("auto", "auto", 0))
