@@ -12,9 +12,10 @@ from typing import Any
 import numpy as np
 import open3d as o3d
 
-from meshon.geometry.closest import NearestPoints, closest_barycentrics
+from meshon.geometry.closest import NearestPoints, closest_barycentrics, refuse_unplaced
 
 _o3c: Any = o3d.core  # Open3D's stubs do not describe its numpy interop
+INVALID_ID = np.iinfo(np.uint32).max  # Open3D's primitive id of a query it could not place (a non-finite point)
 
 
 class TriangleBVH(NearestPoints):
@@ -36,7 +37,9 @@ class TriangleBVH(NearestPoints):
         result = self._scene.compute_closest_points(
             _o3c.Tensor(np.ascontiguousarray(points, dtype=np.float32)), nthreads=self.threads
         )
-        face = result["primitive_ids"].numpy().astype(np.int64)
+        ids = result["primitive_ids"].numpy()
+        refuse_unplaced(points, ids != INVALID_ID)
+        face = ids.astype(np.int64)
         uv = result["primitive_uvs"].numpy().astype(np.float64)  # Open3D: p = (1-u-v) v0 + u v1 + v v2
         bary = np.column_stack([1.0 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]])
         return face, closest_barycentrics(points, self.vertices[self.faces[face]], bary)  # exact on that face

@@ -33,6 +33,12 @@ class NearestPoints:
         return np.linalg.norm(points - self.closest_points(points), axis=1)
 
 
+def refuse_unplaced(points: np.ndarray, placed: np.ndarray) -> None:
+    """A clear error for the first query (N, 3) a BVH could not place (``placed`` (N,) false: a non-finite point)."""
+    if not placed.all():
+        raise ValueError(f"closest-point query at a non-finite point: {points[np.flatnonzero(~placed)[0]]}")
+
+
 def closest_barycentrics(points: np.ndarray, triangles: np.ndarray,
                          fallback: np.ndarray | Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """Barycentric weights (N, 3) of the closest point of each triangle (N, 3, 3) to each point (N, 3).

@@ -14,7 +14,7 @@ import fcpw
 import numpy as np
 
 from meshon.geometry.bvh import TriangleBVH
-from meshon.geometry.closest import closest_barycentrics
+from meshon.geometry.closest import closest_barycentrics, refuse_unplaced
 
 
 class FcpwBVH(TriangleBVH):
@@ -43,8 +43,7 @@ class FcpwBVH(TriangleBVH):
         self._fcpw.find_closest_points(np.asfortranarray(points, dtype=np.float32),
                                        np.full(len(points), np.inf, np.float32), hits)  # unbounded radius
         face = np.fromiter((hit.primitive_index for hit in hits), np.int64, len(hits))
-        if (face < 0).any():  # FCPW places every finite query (the radius is unbounded)
-            raise ValueError(f"closest-point query at a non-finite point: {points[np.flatnonzero(face < 0)[0]]}")
+        refuse_unplaced(points, face >= 0)  # FCPW places every finite query (the radius is unbounded)
         return face, closest_barycentrics(points, self.vertices[self.faces[face]], lambda rows: _weights(hits, rows))
 
 

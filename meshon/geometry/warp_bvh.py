@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import warp as wp
 
-from meshon.geometry.closest import NearestPoints, closest_barycentrics
+from meshon.geometry.closest import NearestPoints, closest_barycentrics, refuse_unplaced
 
 wp.config.quiet = True
 
@@ -89,6 +89,7 @@ class WarpBVH(NearestPoints):
         wp.launch(_closest, dim=n, inputs=[self._mesh.id, self._queries(points), face, u, v], device=self.device)
         u_, v_ = u.numpy().astype(np.float64), v.numpy().astype(np.float64)
         found = face.numpy().astype(np.int64)
+        refuse_unplaced(points, found >= 0)  # -1: a query Warp could not place (a non-finite point)
         bary = np.column_stack([u_, v_, 1.0 - u_ - v_])  # Warp: p = u v0 + v v1 + (1-u-v) v2
         return found, closest_barycentrics(points, self.vertices[self.faces[found]], bary)  # exact on that face
 

@@ -1,6 +1,7 @@
 """The BVH's closest points and segment tests against brute force."""
 
 import numpy as np
+import pytest
 import trimesh
 
 from meshon.geometry.bvh import TriangleBVH
@@ -27,3 +28,10 @@ def test_segments_through_a_sphere_hit_it_and_short_ones_do_not():
     first = bvh.segments_first_face(starts, ends)
     assert first[0] >= 0 and first[1] == -1 and first[2] == -1
     assert bvh.closest(np.zeros((0, 3)))[0].shape == (0,)
+
+
+def test_a_non_finite_query_is_refused_with_a_clear_error():
+    sphere = trimesh.creation.icosphere(1)
+    bvh = TriangleBVH(sphere.vertices, sphere.faces)
+    with pytest.raises(ValueError, match=r"non-finite point: \[nan"):
+        bvh.closest(np.array([[0.0, 0.0, 2.0], [np.nan, 0.0, 0.0]]))

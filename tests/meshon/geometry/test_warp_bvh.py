@@ -28,6 +28,13 @@ def test_closest_points_and_segments_agree_with_embree(name, part):
     assert_agrees_with_embree(WarpBVH(mesh.vertices, mesh.faces, "cpu"), mesh.vertices, mesh.faces, seed=len(name))
 
 
+def test_a_non_finite_query_is_refused_not_answered_with_the_last_face():
+    mesh = load_example(EXAMPLES / "torus_capsule").accessory
+    warp = WarpBVH(mesh.vertices, mesh.faces, "cpu")
+    with pytest.raises(ValueError, match="non-finite point"):
+        warp.closest(np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]]))
+
+
 def test_a_refit_answers_as_a_fresh_build():
     mesh = load_example(EXAMPLES / "torus_capsule").accessory
     warp = WarpBVH(mesh.vertices, mesh.faces, "cpu")
