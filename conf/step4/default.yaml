@@ -23,11 +23,19 @@ trust_radius: 0.01           # no step proposes to move a vertex farther than th
                              # step bound cuts little of it
 armijo: 1.0e-4               # sufficient decrease of the line search (c1)
 settle_iterations: 50        # then: the base barrier's stiffness decays geometrically so contacts close in (as Step 3)
-settle_stiffness: 1.0e-3     # overall decay factor of kappa in the settle phase
+settle_stiffness: 1.0e-3     # overall decay factor of kappa (and of the near-contact barrier's stiffness) in the settle phase
 proximity_threshold: 0.1     # l, region units (paper: 0.01 in its unstated unit; 0.01 region units masks out almost every gap left by Step 3)
 barrier_h: 0.01              # h (paper: 0.01), region units
 proximity_weight: 1.0        # w_p
 barrier_weight: 1.0          # kappa of the IPC barrier
+contact_h: 1.0e-3            # a near-contact barrier: the same log barrier with this activation distance (above min_separation), region
+                             # units, stiffened as in IPC (Li et al. 2020) by doubling after every step that brings the closest
+                             # accessory-base pair nearer while it is within contact_h. It does nothing beyond contact_h (the fit
+                             # is the paper's), but contacts settle where steps can slide along them instead of crawling toward
+                             # min_separation, each step cut short by CCD (1000 iterations, 8 minutes, for the felt hat straight
+                             # from Step 2); its stiffness starts at barrier_weight (barrier_h / contact_h)^2 (the main barrier's
+                             # near-contact strength); 0 = none
+contact_max_stiffness: 1.0e+4  # ... and doubles up to this times its start
 elastic_weight: 3.0e-4       # lambda_e on the neo-Hookean energy (area-weighted, region units^2) and the bending energy
 thickness: 0.02              # shell thickness t of the bending energy E t^2/(24(1-nu^2)) sum (dtheta)^2 3|e|^2/A, region units; 0 = membrane only (not in the paper: without it soft shells crumple)
 rebuild_every: 20            # accessory distance structure rebuilt every 20 iterations (paper)

@@ -11,7 +11,11 @@ the CCD sees only the pairs that could make a new crossing.
 
 The activation distance is ``h``, or half the smallest rest distance of a pair where the mesh is
 finer than that (so the rest shape feels no self-contact force); the kept separation is
-``min_distance`` (``kept_distance``), at most a quarter of that rest distance.
+``min_distance`` (``kept_distance``), at most a quarter of that rest distance. The barrier is
+offset by the kept separation (ipctk's dmin, as the base's in :mod:`meshon.contact.ipc_barrier`;
+by half the closest rest distance where parts touch numerically at rest): it grows without bound
+as a pair closes to it and vanishes ``h`` beyond it, so its contacts settle where the CCD lets
+steps go.
 """
 
 from typing import Any
@@ -45,37 +49,45 @@ class SelfContact:
         self.mesh = ipctk.CollisionMesh(np.asarray(rest, np.float64), np.ascontiguousarray(edges, dtype=np.int32),
                                         self.faces)
         self.mesh.can_collide = ipctk.make_vertex_patches_filter(patches)
-        self._last: tuple[np.ndarray, float, np.ndarray, Any] | None = None  # (x, dhat, vertices, collisions)
-        rest_gap = max(self._smallest_distance(rest, h), REST_GAP_FLOOR)  # h: no pair closer than h at rest
+        self._last: tuple[np.ndarray, float, float, np.ndarray, Any] | None = None  # (x, dhat, dmin, vertices, collisions)
+        closest = self._smallest_distance(rest, h, 0.0)  # h: no pair closer than h at rest
+        rest_gap = max(closest, REST_GAP_FLOOR)
         self.rest_gap = rest_gap
         self.h = h if rest_gap >= h else 0.5 * rest_gap
         self.kept_distance = min(min_distance, 0.25 * rest_gap)  # every step keeps own pairs this far apart
+        # the barrier's offset: the kept distance, or half the closest pair's at rest where that is nearer (numerically
+        # touching parts, a hinge's): no pair may start inside the offset, where the barrier is undefined
+        self.offset = min(self.kept_distance, 0.5 * closest)
         self.potential = ipctk.BarrierPotential(self.h, 1.0 / (2.0 * self.h * self.h))
 
-    def _collisions(self, x: np.ndarray, dhat: float) -> tuple[np.ndarray, Any]:
+    def _collisions(self, x: np.ndarray, dhat: float, dmin: float) -> tuple[np.ndarray, Any]:
         last = self._last
-        if last is not None and last[1] == dhat and np.array_equal(last[0], x):
-            return last[2], last[3]  # the shape the line search just evaluated (the next step starts there)
+        if last is not None and last[1:3] == (dhat, dmin) and np.array_equal(last[0], x):
+            return last[3], last[4]  # the shape the line search just evaluated (the next step starts there)
         vertices = np.asfortranarray(x, dtype=np.float64)
         collisions = ipctk.NormalCollisions()
         collisions.use_area_weighting = self.area_weighted
-        collisions.build(self.mesh, vertices, dhat)
-        self._last = (np.array(x, copy=True), dhat, vertices, collisions)
+        collisions.build(self.mesh, vertices, dhat, dmin)
+        self._last = (np.array(x, copy=True), dhat, dmin, vertices, collisions)
         return vertices, collisions
 
-    def _smallest_distance(self, x: np.ndarray, dhat: float) -> float:
-        """Smallest pair distance if below ``dhat``, else ``dhat``."""
-        vertices, collisions = self._collisions(x, dhat)
+    def _barrier_set(self, x: np.ndarray) -> tuple[np.ndarray, Any]:
+        """The barrier's pairs at x: within offset + h, the barrier offset by ``offset``."""
+        return self._collisions(x, self.h, self.offset)
+
+    def _smallest_distance(self, x: np.ndarray, dhat: float, dmin: float) -> float:
+        """Smallest pair distance if below ``dmin + dhat``, else ``dhat``."""
+        vertices, collisions = self._collisions(x, dhat, dmin)
         if len(collisions) == 0:
             return dhat
         return float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices)))
 
     def min_distance_at(self, x: np.ndarray) -> float:
         """Smallest distance between two of the accessory's own primitives at x (V, 3), if below h (else h)."""
-        return self._smallest_distance(x, self.h)
+        return self._smallest_distance(x, self.h, self.offset)
 
     def value_and_gradient(self, x: np.ndarray, surface: Any = None) -> tuple[float, np.ndarray]:
-        vertices, collisions = self._collisions(x, self.h)
+        vertices, collisions = self._barrier_set(x)
         if len(collisions) == 0:
             return 0.0, np.zeros_like(x)
         value = float(self.potential(collisions, self.mesh, vertices))
@@ -83,7 +95,7 @@ class SelfContact:
 
     def hessian(self, x: np.ndarray) -> sp.csr_matrix:
         """The barrier's Hessian (3V, 3V) at x (V, 3), vertex-major, projected to PSD."""
-        vertices, collisions = self._collisions(x, self.h)
+        vertices, collisions = self._barrier_set(x)
         if len(collisions) == 0:
             return sp.csr_matrix((3 * len(x), 3 * len(x)))
         return sp.csr_matrix(self.potential.hessian(collisions, self.mesh, vertices, ipctk.PSDProjectionMethod.CLAMP))

@@ -43,6 +43,8 @@ class Step4Config:
     barrier_h: float  # h, region units (paper: 0.01)
     proximity_weight: float  # w_p
     barrier_weight: float  # kappa
+    contact_h: float  # activation distance of the near-contact barrier (above min_separation), region units; 0: none
+    contact_max_stiffness: float  # its stiffness doubles while contacts close, up to this times its start
     elastic_weight: float  # lambda_e (on the neo-Hookean membrane and the bending energy)
     thickness: float  # shell thickness t of the bending energy, region units (0: membrane only)
     sds: SDSConfig  # diffusion guidance (Score Distillation Sampling): step4.sds
@@ -80,6 +82,10 @@ class Step4Config:
                 f"step4.ipc_margin ({self.ipc_margin}) must exceed step4.barrier_h ({self.barrier_h})")
         require(self.min_separation < self.barrier_h,
                 f"step4.min_separation ({self.min_separation}) must be below step4.barrier_h ({self.barrier_h})")
+        require(0 <= self.contact_h < self.barrier_h,
+                f"step4.contact_h must lie in [0, step4.barrier_h = {self.barrier_h}), got {self.contact_h}")
+        require(self.contact_max_stiffness >= 1,
+                f"step4.contact_max_stiffness must be at least 1, got {self.contact_max_stiffness}")
         require(self.default_material in self.materials,
                 f"step4.default_material {self.default_material!r} is not in step4.materials ({sorted(self.materials)})")
         for name, entry in self.materials.items():

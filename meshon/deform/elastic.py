@@ -3,7 +3,7 @@
 The parameters are per-face Jacobians J (F, 3, 3), initialised from the Step-3 shape (the rest
 shape); vertices come from the Poisson solve X = P(J) (:mod:`meshon.deform.poisson`). The loss
 
-    L = w_p L_p(X) + kappa (L_IPC(X) + L_self(X)) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
+    L = w_p L_p(X) + kappa (L_IPC(X) + L_self(X)) + kappa_c L_contact(X) + lambda_e (E_NH(X) + E_bend(X)) + lambda_SDS L_SDS(X)
 
 is minimized in J with a line search, until it converges: along projected Newton directions
 (:mod:`meshon.deform.newton`: the PSD-projected Hessian in the vertices, IPC's solver; a Newton
@@ -44,10 +44,19 @@ accepted iterate is thus intersection-free along the whole path. A trust region
 can reach; the accepted shape is the certified one, and its line-search evaluation gives the
 next gradient (the Poisson solve's adjoint of the gradient in the vertices).
 
+Contacts: the base barrier is offset by ``min_separation`` (ipctk's dmin: infinite at that distance,
+0 from ``min_separation + h``), the separation every step keeps, and a near-contact barrier
+(:class:`~meshon.contact.ipc_barrier.NearContact`, L_contact: the same barrier with activation
+``contact_h``, on the same pairs) is stiffened as IPC stiffens its barrier (doubled after a step
+while the closest pair is within ``contact_h`` and closing). Beyond ``contact_h`` it is 0, so the fit
+is the paper's; but contacts settle where steps can slide along them instead of crawling toward the
+CCD's bound, every step cut short (the main barrier alone lets them close to ~1e-6 region units).
+The settle phase then weakens both barriers alike, so that contacts close in as before.
+
 Convergence: the loss falls by less than ``convergence_tol`` (relative) over
 ``convergence_window`` iterations, or no step can be taken, in a window that began with freshly
 rebuilt region -> accessory pairs (else they are rebuilt and the descent goes on: Newton reaches
-the minimum for the pairs held well within the paper's 20 iterations); ``iterations`` caps the
+the minimum for the pairs held well within the paper's 20 iterations) and on one near-contact stiffness; ``iterations`` caps the
 count (and, with SDS, is the count: a stochastic loss has no convergence test).
 Step 4 never loosens the fit: if its end shape has a higher L_p or a higher median region gap
 than the rest shape (a stiff accessory the barrier pushed off its contacts), the rest shape is
@@ -64,7 +73,7 @@ import torch
 from tqdm import tqdm
 
 from meshon.contact.ccd import BaseContactPath, ContinuousCollision
-from meshon.contact.ipc_barrier import IPCBarrier, set_ipc_threads
+from meshon.contact.ipc_barrier import IPCBarrier, NearContact, adapted_stiffness, set_ipc_threads
 from meshon.contact.safe_step import PathCheck, safe_step
 from meshon.contact.self_contact import SelfContact
 from meshon.core.certificate import OWN_CROSSING_RINGS
@@ -97,7 +106,7 @@ from meshon.losses.proximity import RegionSurface, proximity_loss, squared_to_su
 log = logging.getLogger(__name__)
 
 Guidance = Callable[[torch.Tensor, np.ndarray], torch.Tensor]  # (vertices (V, 3), faces (F, 3)) -> SDS loss, differentiable
-TERMS = ("proximity", "barrier", "self_contact", "elastic", "bending")
+TERMS = ("proximity", "barrier", "contact", "self_contact", "elastic", "bending")
 BACKTRACK_MIN, BACKTRACK_MAX = 0.1, 0.5  # a backtracking step shrinks by a factor within these (safeguards)
 STALLED_STEPS = 2  # steps in a row that no line search could take: nothing more to gain
 PRECONDITIONER_FLOOR = 1e-12  # keeps an elastic weight of 0 finite
@@ -147,6 +156,14 @@ class ElasticObjective:
         self.hinges = BendingRest(rest.vertices, rest.faces, cfg.area_floor, device)
         self.mu, self.lam = lame_parameters(material.young, material.poisson)
         self.barrier = IPCBarrier(problem, cfg.barrier_h, cfg.ipc_margin, faces=rest.faces, area_weighted=True)
+        # the barrier is offset by the separation every step keeps (min_separation, or half the start's when it
+        # starts closer): its contacts then settle farther apart than that, and steps are not cut to a crawl
+        start = self.barrier.min_distance(rest.vertices, DeformedAccessory(rest.vertices, rest.faces, self.bvh))
+        self.barrier.offset_by(min(cfg.min_separation, 0.5 * start))
+        self.near = NearContact(self.barrier, cfg.contact_h) if cfg.contact_h > 0 else None
+        # its stiffness starts where its near-contact force equals the main barrier's (both ~ kappa h^2 / d)
+        self.contact_start = cfg.barrier_weight * (cfg.barrier_h / cfg.contact_h) ** 2 if cfg.contact_h > 0 else 0.0
+        self.contact_stiffness = self.contact_start
         self.self_contact = (SelfContact(rest.vertices, rest.faces, rest.edges, cfg.barrier_h, cfg.min_separation,
                                          OWN_CROSSING_RINGS, cfg.ccd_tolerance, area_weighted=True,
                                          ccd_method=cfg.self_ccd)
@@ -167,6 +184,7 @@ class ElasticObjective:
             "proximity": proximity_loss(acc_sq, region_sq, cfg.proximity_threshold, self.acc_weights,
                                         self.region_weights),
             "barrier": self.barrier(x, surface) / area,
+            "contact": self.near(x, surface) / area if self.near is not None else x.sum() * 0.0,
             "self_contact": self.self_contact(x) / area if self.self_contact is not None else x.sum() * 0.0,
             "elastic": neo_hookean(x, self.shape, self.mu, self.lam) / area,
             "bending": bending_energy(x, self.hinges, self.material.young, self.material.poisson, cfg.thickness) / area,
@@ -185,7 +203,10 @@ class ElasticObjective:
             neo_hookean_hessian(xt, self.shape, self.mu, self.lam)
             + bending_hessian(xt, self.hinges, material.young, material.poisson, cfg.thickness))
         total = elastic + cfg.proximity_weight * self.proximity_hessian(x)
-        total = total + (self.stiffness / area) * self.barrier.hessian(x, DeformedAccessory(x, self.faces, self.bvh))
+        surface = DeformedAccessory(x, self.faces, self.bvh)
+        total = total + (self.stiffness / area) * self.barrier.hessian(x, surface)
+        if self.near is not None:
+            total = total + (self.contact_stiffness / area) * self.near.hessian(x, surface)
         if self.self_contact is not None:
             total = total + (cfg.barrier_weight / area) * self.self_contact.hessian(x)
         return total.tocsr(), float(elastic.diagonal().mean())
@@ -214,6 +235,7 @@ class ElasticObjective:
     def total(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         cfg = self.cfg
         loss = (cfg.proximity_weight * terms["proximity"] + self.stiffness * terms["barrier"]
+                + self.contact_stiffness * terms["contact"]
                 + cfg.barrier_weight * terms["self_contact"] + cfg.elastic_weight * (terms["elastic"] + terms["bending"]))
         return loss + cfg.sds.weight * terms["sds"] if "sds" in terms else loss
 
@@ -282,19 +304,22 @@ class ElasticRun:
         self.system = PoissonSystem(weld.vertices, weld.faces, cfg.area_floor)
         self.objective = ElasticObjective(problem, weld, material, cfg, guidance)
         self.test = IntersectionTest(deformed_problem(problem, weld.vertices[weld.index]))
-        self.ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation, cfg.ccd_tolerance)
+        # steps keep the barrier's offset: min_separation (or half a closer start's separation)
+        self.ccd = ContinuousCollision(problem, cfg.ipc_margin, self.objective.barrier.dmin, cfg.ccd_tolerance)
         self.jacobians = self.system.jacobians(weld.vertices)  # (F, 3, 3)
         self.x = self.system.solve(self.jacobians)  # (V, 3) = the rest shape (each component keeps its centroid)
         self.memory = LBFGSMemory(cfg.memory, self.preconditioner(material))
         self.solver = resolve_solver(cfg, material, len(weld.vertices))
         self.guided = self.objective.guidance is not None
-        self.history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": [], "move": []}
+        self.history: dict[str, list[float]] = {"loss": [], **{k: [] for k in TERMS}, "step": [], "move": [], "contact_stiffness": []}
         if self.guided:
             self.history["sds"] = []
         self.rejected = 0
         self.moved = 0.0
         self.rebuilt_at = 0  # iteration of the last rebuild of the region -> accessory pairs (0: built at the start)
+        self.stiffened_at = 0  # iteration from which the losses are on the near-contact barrier's current stiffness
         self.evaluate()
+        self.contact = self.closest_contact()
 
     def preconditioner(self, material: Material) -> np.ndarray:
         """The diagonal D of the L-BFGS memory: each face's Jacobian entries by the inverse of their
@@ -330,11 +355,32 @@ class ElasticRun:
         self.gradient = self.system.solve_adjoint(self.gradient_x).reshape(-1)  # (9F,) d loss / d J
         self.curvature_gradient = self.gradient - sds_gradient  # L-BFGS pairs: the deterministic terms only
 
+    def closest_contact(self) -> float:
+        """Distance of the closest accessory-base pair above the barrier's offset (its h if none is within h)."""
+        barrier = self.objective.barrier
+        return barrier.min_distance(self.x, DeformedAccessory(self.x, self.weld.faces, self.problem.bvh)) - barrier.dmin
+
+    def adapt_stiffness(self) -> None:
+        """IPC's adaptive stiffness, for the near-contact barrier, after a step: doubled (up to
+        ``contact_max_stiffness`` times its start) while the closest contact is within ``contact_h`` and closing.
+        Otherwise the main barrier's contacts settle nearer than the CCD lets steps go, and every step that
+        slides along them is cut short."""
+        cfg, objective = self.cfg, self.objective
+        contact = self.closest_contact()
+        if objective.near is not None:
+            stiffness = adapted_stiffness(objective.contact_stiffness, self.contact, contact, cfg.contact_h,
+                                          cfg.contact_max_stiffness * objective.contact_start)
+            if stiffness != objective.contact_stiffness:
+                objective.contact_stiffness = stiffness
+                self.stiffened_at = len(self.history["loss"])  # the losses from here on are on the new kappa
+                self.evaluate(resample=False)  # the loss changed (not the shape)
+        self.contact = contact
+
     def checks(self) -> list[PathCheck]:
         if not self.cfg.ccd:  # the ablation of the path guarantee: end shapes are tested for crossings only
             return []
         surface = DeformedAccessory(self.x, self.weld.faces, self.problem.bvh)
-        separation = self.objective.barrier.min_distance(self.x, surface)  # h if no contact closer than h
+        separation = self.objective.barrier.min_distance(self.x, surface)  # its reach if no contact within it
         checks: list[PathCheck] = [BaseContactPath(self.ccd, self.weld.faces, surface, separation)]
         if self.objective.self_contact is not None:
             checks.append(self.objective.self_contact)
@@ -349,6 +395,8 @@ class ElasticRun:
             self.memory.reset()
             direction, slope = -self.gradient, -float(self.gradient @ self.gradient)
         dx = self.system.solve(self.jacobians + direction.reshape(self.jacobians.shape)) - self.x
+        if not np.isfinite(dx).all():  # a broken term: no collision check can sweep a NaN motion
+            raise FloatingPointError(f"step4: the step is not finite (terms {self.terms}, {self.solver} direction)")
         if self.solver == "lbfgs" and len(self.memory) == 0:  # no curvature yet: a first step of step_size
             scale = cfg.step_size / max(float(np.abs(dx).max()), 1e-300)
             direction, dx, slope = direction * scale, dx * scale, slope * scale
@@ -395,6 +443,7 @@ class ElasticRun:
         if self.guided:
             self.history["sds"].append(self.terms["sds"])
         self.history["step"].append(alpha)
+        self.history["contact_stiffness"].append(self.objective.contact_stiffness)
         self.history["move"].append(self.moved if alpha > 0 else 0.0)  # largest vertex move, region units
 
     def converged(self) -> bool:
@@ -403,21 +452,25 @@ class ElasticRun:
         losses = self.history["loss"]
         if self.guided:  # a fresh SDS sample every iteration: a stochastic objective runs its iterations (as MeshUp)
             return False
-        if len(losses) <= window:
+        if len(losses) - 1 - window < self.stiffened_at:  # the window must lie on one near-contact stiffness
             return False
         return losses[-window - 1] - losses[-1] <= self.cfg.convergence_tol * abs(losses[-1])
 
     def descend(self, iterations: int, decay: float | None, desc: str, progress: bool) -> bool:
-        """Up to ``iterations`` steps (the base barrier's stiffness times ``decay`` after each); whether it converged."""
+        """Up to ``iterations`` steps (the base barriers' stiffnesses times ``decay`` before each, or the near-contact
+        barrier's adapted after each when ``decay`` is None); whether it converged."""
         stalled = 0
         for _ in tqdm(range(iterations), desc=desc, disable=not progress, leave=False):
-            if decay is not None:
+            if decay is not None:  # both barriers weaken, so contacts close in
                 self.objective.stiffness *= decay
+                self.objective.contact_stiffness *= decay
                 self.evaluate(resample=False)  # the loss changed (not the shape)
             elif len(self.history["loss"]) % self.cfg.rebuild_every == 0:
                 self.rebuild()
             alpha = self.step()
             self.record(alpha)
+            if decay is None:
+                self.adapt_stiffness()
             stalled = stalled + 1 if alpha == 0.0 else 0
             if stalled >= STALLED_STEPS or (decay is None and self.converged()):
                 if decay is None and not self.rebuilt_recently():
@@ -474,7 +527,7 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
     run.record(0.0)
     converged = run.descend(cfg.iterations, None, "step4 elastic", progress)
     if cfg.settle_iterations > 0:
-        # interior-point continuation, as in Step 3: the base barrier's stiffness decays so that
+        # interior-point continuation, as in Step 3: the base barriers' stiffnesses decay so that
         # contacts close in; every step is still CCD- and exact-checked
         run.descend(cfg.settle_iterations, cfg.settle_stiffness ** (1.0 / cfg.settle_iterations), "step4 settle",
                     progress)
@@ -501,6 +554,8 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
         "kept_start": kept_start,
         "solver": run.solver,
         "final_barrier_stiffness": run.objective.stiffness,
+        "final_contact_stiffness": run.objective.contact_stiffness,
+        "barrier_offset": run.objective.barrier.dmin,
         "young": material.young,
         "poisson": material.poisson,
         "material_source": material.source,

@@ -41,7 +41,7 @@ PSD_CHECK_SHIFT = 1e-10  # a block passes as PSD if it is definite once this fra
 
 def stencil_dofs(stencils: np.ndarray) -> np.ndarray:
     """Vertex-major degrees of freedom (E, 3k) of element stencils (E, k): 3 i + coordinate."""
-    return (3 * stencils[:, :, None] + np.arange(3)).reshape(len(stencils), -1)
+    return (3 * stencils[:, :, None] + np.arange(3)).reshape(len(stencils), 3 * stencils.shape[1])  # also for E = 0
 
 
 def assemble(blocks: np.ndarray, stencils: np.ndarray, n_vertices: int) -> sp.csr_matrix:

@@ -1,10 +1,11 @@
 """The IPC barrier's torch function: its gradient is the true derivative, and its force pushes off with the paper's strength."""
 
 import numpy as np
+import pytest
 import torch
 import trimesh
 
-from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.contact.ipc_barrier import IPCBarrier, adapted_stiffness
 from meshon.geometry.accessory import DeformedAccessory
 from meshon.losses.barrier import barrier
 from tests.conftest import problem_of
@@ -82,3 +83,38 @@ def test_hessian_matches_finite_differences_of_the_gradient():
     # elsewhere only what ipctk's projection of the whole stencil (base corners included) adds
     assert np.abs(column - fd).max() < 1e-2 * abs(fd[2])
     assert np.linalg.eigvalsh(hessian).min() > -1e-9 * abs(hessian).max()  # projected to PSD
+
+
+def test_an_offset_barrier_is_infinite_at_dmin_and_vanishes_h_beyond_it():
+    """``dmin`` shifts the barrier out to the separation a stage keeps: b(d^2 - dmin^2, 2 dmin h + h^2) (ipctk's offset),
+    so its contacts settle above dmin rather than below it."""
+    problem, x = _tip_over_a_face(0.0)
+    h, dmin = 0.05, 0.01
+    offset, plain = IPCBarrier(problem, h, 2 * h, dmin=dmin), IPCBarrier(problem, h, 2 * h)
+    assert offset.reach == h + dmin
+
+    def value(potential: IPCBarrier, d: float) -> float:
+        moved = x + np.array([0.0, 0.0, d])
+        return potential.value_and_gradient(moved, DeformedAccessory(moved, problem.accessory_faces))[0]
+
+    for d in (1.01 * dmin, 2 * dmin, 0.5 * (h + dmin)):
+        s, reach_sq = d * d - dmin * dmin, 2 * dmin * h + h * h
+        exact = -((s - reach_sq) ** 2) * np.log(s / reach_sq) / (2 * h * h)
+        assert np.isclose(value(offset, d), exact, rtol=1e-9)
+        assert value(offset, d) > value(plain, d)  # stronger than the plain barrier at the same distance
+    near = [value(offset, (1 + e) * dmin) for e in (1e-2, 1e-4, 1e-6)]
+    assert near[0] < near[1] < near[2] and near[1] > 5 * value(plain, 1.0001 * dmin)  # it grows without bound at dmin
+    assert value(offset, h + 1.01 * dmin) == 0.0 and value(plain, 0.99 * h) > 0.0
+    moved = x + np.array([0.0, 0.0, 3 * dmin])
+    assert np.isclose(offset.min_distance(moved, DeformedAccessory(moved, problem.accessory_faces)), 3 * dmin)
+    with pytest.raises(ValueError, match="offset"):
+        offset.offset_by(h)  # the collision mesh (margin 2h) could not hold every pair within dmin + h
+
+
+def test_adapted_stiffness_doubles_only_while_the_closest_contact_is_near_and_closing():
+    """IPC's adaptive kappa (ipctk's update on squared distances, wrapped to plain distances)."""
+    below = 1e-4
+    assert adapted_stiffness(1.0, 6e-5, 5e-5, below, 1e3) == 2.0  # near and closing
+    assert adapted_stiffness(1.0, 5e-5, 6e-5, below, 1e3) == 1.0  # near but opening
+    assert adapted_stiffness(1.0, 2e-4, 1.5e-4, below, 1e3) == 1.0  # closing but farther than ``below``
+    assert adapted_stiffness(600.0, 6e-5, 5e-5, below, 1e3) == 1e3  # capped

@@ -72,3 +72,18 @@ def test_an_input_that_crosses_itself_keeps_those_crossings_and_gains_none():
     far = pushed[:, 0] > 2.2
     pushed[far] -= [3.4, 0.0, 0.0]  # a far cap through the other ball's far side: a new crossing
     assert contact.intersects(pushed)
+
+
+def test_parts_touching_at_rest_keep_a_finite_barrier_offset_below_their_gap():
+    """A hinge's parts 1e-12 apart at rest (the glasses'): the offset barrier must start finite (no pair may start
+    inside its offset)."""
+    top, bottom = sheet(n=8, size=1.0), sheet(n=8, size=1.0)
+    top.apply_translation([0.3 / 8, 0.2 / 8, 1e-12])  # off the bottom's vertices: welding keeps both layers
+    both = trimesh.util.concatenate([bottom, top])
+    mesh = WeldedMesh.of(np.asarray(both.vertices), np.asarray(both.faces))
+    assert len(mesh.vertices) == len(both.vertices)
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.1, min_distance=1e-4, rings=2, ccd_tolerance=CCD_TOLERANCE)
+    assert contact.offset < 1e-12 <= contact.kept_distance  # the floored rest gap sets kept_distance, not the offset
+    value, gradient = contact.value_and_gradient(mesh.vertices)
+    assert np.isfinite(value) and np.isfinite(gradient).all()
+    assert contact.min_distance_at(mesh.vertices) == pytest.approx(1e-12, rel=1e-3)

@@ -3,6 +3,7 @@
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import torch
 import trimesh
 
@@ -148,3 +149,60 @@ def test_auto_solver_takes_newton_for_soft_accessories_of_moderate_size_only(cfg
     assert resolve_solver(config, leather, 8646) == "lbfgs"  # the Hessian's factorization would dominate
     assert resolve_solver(config, steel, 250) == "lbfgs"
     assert resolve_solver(replace(config, solver="newton"), steel, 8646) == "newton"  # an explicit choice holds
+
+
+def _dome_on_bumps():
+    """A coarse felt dome over a finely tessellated head with three bumps, which its long edges rest on."""
+    head = trimesh.creation.icosphere(3, 1.0)
+    v = head.vertices.copy()
+    for centre in ([0.5, 0.0, 0.866], [-0.5, 0.3, 0.81], [0.0, -0.6, 0.8]):
+        c = np.array(centre) / np.linalg.norm(centre)
+        v *= (1 + 0.08 * np.exp(-np.sum((v - c) ** 2, axis=1) / 0.01))[:, None]
+    head = trimesh.Trimesh(v, head.faces)
+    dome = trimesh.creation.icosphere(2, 1.1)
+    dome = trimesh.Trimesh(dome.vertices, dome.faces[dome.triangles_center[:, 2] > 0.2])
+    dome.remove_unreferenced_vertices()
+    problem = problem_of(head, dome, np.flatnonzero(head.triangles_center[:, 2] > 0.3), material="stiff felt")
+    return problem, problem.frames.matrix_to_pose(np.eye(4))
+
+
+def test_a_hard_pressed_contact_stiffens_the_near_contact_barrier_instead_of_crawling(cfg):
+    """Pressed hard (w_p = 3000) onto the bumps, the main barrier alone lets contacts close in below
+    min_separation's reach, and then every step that slides along them is cut short by CCD (the demo hat's
+    1000-iteration crawl). The near-contact barrier, stiffened as IPC stiffens its barrier, keeps steps long."""
+    problem, pose = _dome_on_bumps()
+    short = {**cfg["step4"], "iterations": 60, "settle_iterations": 0, "proximity_weight": 3000.0}
+    runs = {h: elastic_deform(problem, StageStart(pose), Step4Config(**{**short, "contact_h": h}))
+            for h in (0.0, cfg["step4"]["contact_h"])}
+    plain, near = runs[0.0], runs[cfg["step4"]["contact_h"]]
+    late = slice(40, None)  # accepted step fractions once the contacts have closed in
+    assert np.median(plain.history["step"][late]) < 0.1  # the crawl
+    assert np.median(near.history["step"][late]) > 0.5
+    assert plain.metrics["final_contact_stiffness"] == 0.0 and plain.metrics["final_contact"] == 0.0
+    stiffness = near.history["contact_stiffness"]
+    start = cfg["step4"]["barrier_weight"] * (cfg["step4"]["barrier_h"] / cfg["step4"]["contact_h"]) ** 2
+    assert stiffness[0] == start and stiffness[-1] > start
+    cap = cfg["step4"]["contact_max_stiffness"] * start
+    assert all(b in (a, min(2 * a, cap)) for a, b in zip(stiffness, stiffness[1:], strict=False))  # doubled, capped
+    assert near.metrics["final_proximity"] < plain.metrics["final_proximity"]  # further in 60 iterations
+    for run in runs.values():
+        assert pose_metrics(deformed_problem(problem, run.vertices), Pose.identity())["intersection_free"]
+
+
+def test_a_start_closer_than_min_separation_offsets_the_barrier_by_half_its_gap(cfg):
+    """The base barrier is offset by min_separation, or by half the start's separation when the start is closer
+    (Step 4 straight from a Step-2 pose): the barrier must start finite and every step keep that offset."""
+    from tests.meshon.contact.test_ipc_barrier import _tip_over_a_face
+
+    problem, _ = _tip_over_a_face(1e-6)
+    problem = replace(problem, accessory_material="rubber")
+    pose = problem.frames.matrix_to_pose(np.eye(4))
+    rest = pose.apply(problem.accessory_vertices)
+    gap = float(np.min(rest[:, 2]) - problem.base_vertices[:, 2].max())  # the tip over the flat sheet, region units
+    assert 0 < gap < cfg["step4"]["min_separation"]
+    result = elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "iterations": 10,
+                                                                       "settle_iterations": 0}))
+    assert result.metrics["barrier_offset"] == pytest.approx(0.5 * gap, rel=1e-6)
+    assert np.isfinite(result.history["loss"]).all() and result.metrics["iterations"] > 0
+    assert float(np.min(result.vertices[:, 2]) - problem.base_vertices[:, 2].max()) >= 0.5 * gap
+    assert pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())["intersection_free"]

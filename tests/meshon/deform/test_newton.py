@@ -7,7 +7,13 @@ import trimesh
 
 from meshon.deform.bending import BendingRest, bending_energy
 from meshon.deform.neo_hookean import RestShape, lame_parameters, neo_hookean
-from meshon.deform.newton import bending_hessian, centroid_rows, neo_hookean_hessian, newton_direction
+from meshon.deform.newton import (
+    bending_hessian,
+    centroid_rows,
+    neo_hookean_hessian,
+    newton_direction,
+    region_to_accessory_hessian,
+)
 
 
 def _patch() -> tuple[np.ndarray, np.ndarray]:
@@ -85,3 +91,10 @@ def test_newton_direction_solves_the_system_and_keeps_every_centroid():
     multipliers, *_ = np.linalg.lstsq(c.T.toarray(), residual, rcond=None)
     assert np.linalg.norm(c.T @ multipliers - residual) < 1e-9 * np.linalg.norm(g)
     assert float(g.reshape(-1) @ dx.reshape(-1)) < 0
+
+
+def test_no_region_point_within_reach_gives_a_zero_region_hessian():
+    """Every held pair beyond l (an accessory far from its region): an empty Gauss-Newton term, not a reshape error."""
+    faces, bary = np.array([[0, 1, 2], [1, 2, 3]]), np.full((2, 3), 1.0 / 3.0)
+    hessian = region_to_accessory_hessian(np.array([4.0, 9.0]), faces, bary, np.ones(2), 1.0, 4)
+    assert hessian.shape == (12, 12) and hessian.nnz == 0
