@@ -32,7 +32,7 @@ contact_h: 1.0e-3            # a near-contact barrier: the same log barrier with
                              # units, stiffened as in IPC (Li et al. 2020) by doubling after every step that brings the closest
                              # accessory-base pair nearer while it is within contact_h. It does nothing beyond contact_h (the fit
                              # is the paper's), but contacts settle where steps can slide along them instead of crawling toward
-                             # min_separation, each step cut short by CCD (1000 iterations, 8 minutes, for the felt hat straight
+                             # min_separation, each step cut short by CCD (1000 iterations, 4-8 minutes, for the felt hat straight
                              # from Step 2); its stiffness starts at barrier_weight (barrier_h / contact_h)^2 (the main barrier's
                              # near-contact strength); 0 = none
 contact_max_stiffness: 1.0e+4  # ... and doubles up to this times its start
