@@ -366,14 +366,15 @@ class ElasticRun:
         Otherwise the main barrier's contacts settle nearer than the CCD lets steps go, and every step that
         slides along them is cut short."""
         cfg, objective = self.cfg, self.objective
+        if objective.near is None:
+            return
         contact = self.closest_contact()
-        if objective.near is not None:
-            stiffness = adapted_stiffness(objective.contact_stiffness, self.contact, contact, cfg.contact_h,
-                                          cfg.contact_max_stiffness * objective.contact_start)
-            if stiffness != objective.contact_stiffness:
-                objective.contact_stiffness = stiffness
-                self.stiffened_at = len(self.history["loss"])  # the losses from here on are on the new kappa
-                self.evaluate(resample=False)  # the loss changed (not the shape)
+        stiffness = adapted_stiffness(objective.contact_stiffness, self.contact, contact, cfg.contact_h,
+                                      cfg.contact_max_stiffness * objective.contact_start)
+        if stiffness != objective.contact_stiffness:
+            objective.contact_stiffness = stiffness
+            self.stiffened_at = len(self.history["loss"])  # the losses from here on are on the new kappa_c
+            self.evaluate(resample=False)  # the loss changed (not the shape)
         self.contact = contact
 
     def checks(self) -> list[PathCheck]:
