@@ -20,8 +20,9 @@ ablation_init:             # what replaces the initialization in the leave-one-o
 export: [ours, best_icp, best_fgr, ransac_icp, ransac_fgr]   # methods that get the full compose output folder
 report: true               # report.html with renders and plots
 task_runner:               # Prefect task runner of the flow
-  name: threads            # threads | dask
-  max_workers: 1           # threads: concurrent tasks (stages of different examples); 1 = one at a time
+  name: processes          # processes | threads | dask
+  max_workers: 2           # processes, threads: concurrent tasks (stages of different examples); 1 = one at a time
+  threads_per_worker: 1    # processes: native threads (torch, OpenMP, BLAS) of each worker process; 0 = the libraries' own
   address: null            # dask: scheduler address (null: a local cluster of `n_workers`)
   n_workers: 2
 

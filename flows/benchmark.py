@@ -21,6 +21,7 @@ from flows.runtime import EarlyServer, prepare_runtime
 
 EARLY_SERVER: EarlyServer | None = prepare_runtime(sys.argv[1:]) if __name__ == "__main__" else None
 
+import functools
 import logging
 import time
 from pathlib import Path
@@ -46,9 +47,9 @@ from meshon.core.errors import InputError
 from meshon.io.atomic import write_json
 from meshon.io.example import read_example_spec
 from tasks.baseline import baseline_task
-from tasks.evaluate import evaluate_result, evaluation_is_complete, prompt_text
+from tasks.evaluate import evaluate_result, evaluation_is_complete, evaluation_is_stored, prompt_text
 from tasks.export import export_outputs
-from tasks.stage import record_is_complete
+from tasks.stage import record_is_complete, stage_is_stored
 from tasks.store import computed_here
 
 log = logging.getLogger("meshon.flows")
@@ -79,15 +80,42 @@ def read_dataset(name: str | None, dataset_file: str | None) -> list[Path]:
     return folders
 
 
+class _Ran:
+    """A task run that ran in this process (its result was stored already): what :class:`Runs` uses of a future."""
+
+    def __init__(self, state: Any) -> None:
+        self.state = state
+
+    def wait(self) -> None:
+        return None
+
+    def result(self) -> Any:
+        return self.state.result()
+
+
 class Runs:
-    """Submitted task runs, one per distinct (example, stage chain): shared prefixes run once."""
+    """Submitted task runs, one per distinct (example, stage chain): shared prefixes run once.
+
+    A run whose record the store holds already, and whose upstream ran here, runs in this process:
+    it only reads its record, which costs less here than handing it to a worker process (Prefect's
+    per-task cost there is a few tenths of a second); so a fully cached benchmark starts no worker.
+    """
 
     def __init__(self) -> None:
         self.calls: dict[tuple, dict] = {}
 
-    def submit(self, key: tuple, stage_task: Any, *args: Any) -> Any:
+    def submit(self, key: tuple, stage_task: Any, *args: Any, stored: Any = None) -> Any:
+        """``stored(*args)``: whether the store holds the run's result already (then it runs here)."""
         if key not in self.calls:
-            self.calls[key] = {"task": stage_task, "args": args, "future": stage_task.submit(*args)}
+            # an upstream that ran here is passed as its result, or as its state if it failed (Prefect then does
+            # not run this one, as for a failed future)
+            plain = [(a.result() if a.state.is_completed() else a.state) if isinstance(a, _Ran) else a for a in args]
+            upstream_ready = not any(hasattr(a, "wait") or hasattr(a, "is_completed") for a in plain)
+            if stored is not None and upstream_ready and stored(*plain):
+                future: Any = _Ran(stage_task(*plain, return_state=True))
+            else:
+                future = stage_task.submit(*plain)
+            self.calls[key] = {"task": stage_task, "args": plain, "future": future}
         return self.calls[key]["future"]
 
     def resolve(self, key: tuple, complete: Any) -> tuple[dict | None, bool, str | None]:
@@ -175,13 +203,14 @@ def _submit_methods(examples: dict[str, dict], cfg: dict) -> tuple[Runs, dict[tu
             if method in BASELINES:
                 key = (name, method)
                 runs.submit(key, baseline_task(method), item["example"], None, {**cfg["baseline"], "method": method},
-                            store, "raise", progress)
+                            store, "raise", progress, stored=functools.partial(stage_is_stored, method))
                 plans[name, method] = [key]
                 continue
             plan, upstream = ablation_plan(method, cfg), None
             for key, stage in zip(_chain_keys(name, plan), plan, strict=True):
                 upstream = runs.submit(key, stage.task.task, item["example"], upstream, stage.cfg, store,
-                                       stage.on_intersecting_start, progress)
+                                       stage.on_intersecting_start, progress,
+                                       stored=functools.partial(stage_is_stored, stage.task.spec.name))
             plans[name, method] = _chain_keys(name, plan)
     return runs, plans
 
@@ -193,7 +222,7 @@ def _evaluate(examples: dict[str, dict], rows: dict, records_of: dict, cfg: dict
         if records:
             text = prompt_text(examples[name]["spec"], cfg["evaluation"]["prompt"])
             evaluations.submit((name, records[-1]["key"]), evaluate_result, examples[name]["example"], records[-1],
-                               text, cfg["evaluation"], cfg["store_dir"])
+                               text, cfg["evaluation"], cfg["store_dir"], stored=evaluation_is_stored)
     with tqdm(total=len(rows), desc="benchmark: evaluation", disable=not cfg["progress"]) as bar:
         for (name, method), row in rows.items():
             records = records_of[name, method]

@@ -115,5 +115,10 @@ def _evaluate(example: dict, record: dict, text: str, cfg: dict, key: str, out: 
     return evaluation
 
 
+def evaluation_is_stored(example: dict, record: dict, text: str, cfg: dict, store: str) -> bool:
+    """Whether the store holds this evaluation already (the task's arguments; running it would only read it)."""
+    return (Path(store) / "evaluations" / evaluation_key(record, cfg, text) / RECORD).is_file()
+
+
 def evaluation_is_complete(evaluation: dict) -> bool:
     return (Path(evaluation["dir"]) / RECORD).is_file() and all(Path(p).is_file() for p in evaluation["renders"])

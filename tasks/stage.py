@@ -48,9 +48,20 @@ KeyView = Callable[[dict], dict]
 KEY_VIEWS: dict[str, KeyView] = {}  # stage name -> what of its config section decides its result (default: all)
 
 
+def _key_view(stage: str) -> KeyView | None:
+    """The stage's registered key view. Importing a stage's module registers it: a worker process that got a task
+    from the flow's process has imported none of them (the task's function travels by value), so import them all."""
+    if stage not in KEY_VIEWS:
+        from tasks import stage_tasks
+
+        stage_tasks()
+    return KEY_VIEWS.get(stage)
+
+
 def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict,
               on_intersecting_start: OnIntersectingStart = "raise") -> str:
-    cfg = KEY_VIEWS[stage](cfg) if stage in KEY_VIEWS else cfg
+    view = _key_view(stage)
+    cfg = view(cfg) if view is not None else cfg
     payload = {
         "stage": stage,
         "example": {k: v for k, v in example.items() if k != "dir"},  # file contents + region settings, not paths
@@ -174,6 +185,12 @@ def stage_task(spec: StageSpec, key_view: KeyView | None = None) -> Task:
         return run_stage(spec, example, upstream, cfg, store, on_intersecting_start, progress)
 
     return run
+
+
+def stage_is_stored(name: str, example: dict, upstream: dict | None, cfg: dict, store: str,
+                    on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> bool:
+    """Whether the store holds this stage's record already (the task's arguments; running it would only read it)."""
+    return (Path(store) / "stages" / name / stage_key(name, example, upstream, cfg, on_intersecting_start) / RECORD).is_file()
 
 
 def record_is_complete(record: dict) -> bool:

@@ -63,12 +63,23 @@ def compute_once(store: str | Path, kind: str, name: str, key: str, out: Path, r
             return compute(folder)
 
 
+def _flow_run_id() -> str | None:
+    """The Prefect flow run this code runs in (a task in a worker process knows its flow run too), or None."""
+    from prefect.runtime import flow_run
+
+    return flow_run.get_id()
+
+
 def provenance() -> dict[str, Any]:
-    """Who computes a result: host, process and time (recorded in its record)."""
-    return {"host": socket.gethostname(), "pid": os.getpid(), "time": time.time()}
+    """Who computes a result: host, process, flow run and time (recorded in its record)."""
+    return {"host": socket.gethostname(), "pid": os.getpid(), "flow_run": _flow_run_id(), "time": time.time()}
 
 
 def computed_here(record: dict[str, Any]) -> bool:
-    """Whether this process computed ``record`` (else another run did, and this one reused it)."""
+    """Whether this run computed ``record`` (in this process or in its task runner's workers), else another run
+    did and this one reused it."""
     who = record.get("computed_by") or {}
+    run = _flow_run_id()
+    if run is not None and who.get("flow_run") is not None:
+        return who["flow_run"] == run
     return who.get("host") == socket.gethostname() and who.get("pid") == os.getpid()

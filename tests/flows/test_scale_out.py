@@ -2,6 +2,7 @@
 launcher's local executor (submitit), one job submitted and collected."""
 
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -30,6 +31,27 @@ def test_the_benchmark_stages_run_on_a_dask_local_cluster(tmp_path, monkeypatch)
     records = list((tmp_path / "store" / "stages").glob("*/*/record.json"))
     hosts = {json.loads(p.read_text())["computed_by"]["pid"] for p in records}
     assert len(records) == 4 and os.getpid() not in hosts  # computed in the cluster's worker processes
+
+
+@pytest.mark.usefixtures("prefect_server")
+def test_the_benchmark_stages_run_in_worker_processes_that_log_here(tmp_path, monkeypatch, caplog):
+    caplog.set_level(logging.INFO)
+    api_url = os.environ.get("PREFECT_API_URL")
+    cfg = compose_config(*FAST, f"store_dir={tmp_path / 'store'}", "methods=[ours,best_icp]", "baseline.initializations=2",
+                         "evaluation.semantic.enabled=false", "report=false", "export=[]", "evaluation.render.width=32",
+                         "evaluation.render.height=32", "task_runner.name=processes", "task_runner.max_workers=2",
+                         "pipeline=[init,step1]", name="benchmark")
+    rows = run_benchmark([EXAMPLES / "torus_capsule"], cfg, tmp_path / "out")
+    assert [(r["status"], r["cached"]) for r in rows] == [("ok", False), ("ok", False)]  # computed by this run's workers
+    records = list((tmp_path / "store" / "stages").glob("*/*/record.json"))
+    assert len(records) == 3 and os.getpid() not in {json.loads(p.read_text())["computed_by"]["pid"] for p in records}
+    worker_logs = [r for r in caplog.records if r.name == "meshon.tasks" and r.getMessage().startswith("step1_tight_fit:")]
+    assert len(worker_logs) == 1 and worker_logs[0].process != os.getpid()  # a worker's record, logged here
+    assert os.environ.get("PREFECT_API_URL") == api_url  # the flow's settings were exported only while it ran
+    caplog.clear()
+    again = run_benchmark([EXAMPLES / "torus_capsule"], cfg, tmp_path / "out2")
+    assert [(r["status"], r["cached"]) for r in again] == [("ok", True), ("ok", True)]  # another run's results
+    assert {r.process for r in caplog.records} == {os.getpid()}  # stored results are read here: no worker started
 
 
 def test_a_sweep_job_runs_through_submitits_local_executor(tmp_path, flow_env):
