@@ -34,7 +34,7 @@ def test_the_benchmark_stages_run_on_a_dask_local_cluster(tmp_path, monkeypatch)
 
 
 @pytest.mark.usefixtures("prefect_server")
-def test_the_benchmark_stages_run_in_worker_processes_that_log_here(tmp_path, monkeypatch, caplog):
+def test_the_benchmark_stages_run_in_worker_processes_that_log_here(tmp_path, caplog):
     caplog.set_level(logging.INFO)
     api_url = os.environ.get("PREFECT_API_URL")
     cfg = compose_config(*FAST, f"store_dir={tmp_path / 'store'}", "methods=[ours,best_icp]", "baseline.initializations=2",
