@@ -7,6 +7,10 @@ accessory vertex has moved more than ``reach`` from where it was at the last bui
 accessory moves along straight lines (points of its edges and faces then move no farther than
 its vertices), no excluded face can be touched: the mesh is exact for contacts and crossings.
 Base-base and accessory-accessory pairs are filtered out (self-contact is not our business).
+
+The broad phase of a build (:attr:`LocalCollisionMesh.candidates`) holds every pair of the mesh
+within ``reach`` of each other there; it is built on first use only (the continuous collision
+check runs ipctk's own swept broad phase and never asks for it).
 """
 
 import igl
@@ -15,6 +19,11 @@ import numpy as np
 
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import AccessorySurface
+
+# ipctk inflates every primitive's bounding box by the radius it is given (its own NormalCollisions use
+# half the activation distance), so two boxes overlap when their primitives are within twice the radius;
+# the radius is padded by this fraction so that pairs at the limit survive rounding
+INFLATION_PAD = 1e-9
 
 
 class LocalCollisionMesh:
@@ -29,6 +38,9 @@ class LocalCollisionMesh:
         self.built_at: np.ndarray | None = None  # (Va, 3) accessory positions at the last build
         self.built_reach = reach
         self.builds = 0
+        self.mesh: ipctk.CollisionMesh | None = None
+        self._rest: np.ndarray | None = None  # (Nb + Na', 3) the collision mesh's vertices at the last build
+        self._candidates: ipctk.Candidates | None = None
 
     def displacement(self, world: np.ndarray) -> float:
         """Largest distance of an accessory vertex from its position at the last build (inf if none)."""
@@ -60,6 +72,7 @@ class LocalCollisionMesh:
         self.built_at = world.copy()
         self.built_reach = reach
         self.builds += 1
+        self._candidates = None
         if len(acc_faces) == 0 or self.n_base == 0:
             self.mesh = None  # nothing can meet while the accessory stays within reach of here
             return
@@ -70,10 +83,19 @@ class LocalCollisionMesh:
         self.mesh = ipctk.CollisionMesh(rest, edges, all_faces)
         patches = np.concatenate([np.zeros(self.n_base, np.int32), np.ones(len(self.acc_ids), np.int32)])
         self.mesh.can_collide = ipctk.make_vertex_patches_filter(patches)
-        # broad phase once per build: a pair that can meet while the accessory stays within reach of
-        # these positions is within reach now, so boxes inflated by reach hold every such pair
-        self.candidates = ipctk.Candidates()
-        self.candidates.build(self.mesh, np.asfortranarray(rest), reach)
+        self._rest = np.asfortranarray(rest)
+
+    @property
+    def candidates(self) -> ipctk.Candidates:
+        """Every pair of the collision mesh within ``built_reach`` of each other at the last build (ipctk's
+        broad phase, built on first use). A pair that can meet while the accessory stays within reach of
+        those positions is within reach there, so these hold every such pair."""
+        if self.mesh is None:
+            raise ValueError("no collision mesh: nothing was near enough to meet at the last build")
+        if self._candidates is None:
+            self._candidates = ipctk.Candidates()
+            self._candidates.build(self.mesh, self._rest, 0.5 * self.built_reach * (1.0 + INFLATION_PAD))
+        return self._candidates
 
     def vertices(self, world: np.ndarray) -> np.ndarray:
         """All collision-mesh vertices (Nb + Na', 3), Fortran order, for accessory positions ``world`` (Va, 3)."""
