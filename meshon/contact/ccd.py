@@ -152,4 +152,8 @@ class BaseContactPath:
         return self.ccd.stepsize(start, end, self.faces, self.surface, start_separation=separation)
 
     def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
+        separation = self.start_separation
+        if separation is not None and motion_is_free(start, end, separation,
+                                                     min(self.ccd.min_distance, 0.5 * separation), movers=1):
+            return True
         return self.ccd.step_is_free(start, end, self.faces, self.surface)

@@ -46,6 +46,8 @@ def adapted_stiffness(stiffness: float, previous: float, current: float, below: 
 class IPCBarrier:
     """Barrier value and gradient w.r.t. the accessory vertices (a :class:`~meshon.contact.potential.ContactPotential`)."""
 
+    bounds_every_pair = True  # its contact set holds every pair within its reach
+
     def __init__(self, problem: CompositionProblem, h: float, margin: float, faces: np.ndarray | None = None,
                  area_weighted: bool = False, dmin: float = 0.0) -> None:
         """``faces``: the accessory's faces (default: the problem's; Step 4 gives the welded ones);
@@ -144,6 +146,8 @@ class NearContact:
     CCD lets steps slide along, without pushing the rest of the accessory off the base. It is evaluated on
     the main barrier's contact set (every pair within its reach), which costs no broad phase of its own.
     """
+
+    bounds_every_pair = True  # the main barrier's min_distance
 
     def __init__(self, barrier: IPCBarrier, h: float) -> None:
         if not 0.0 < h < barrier.h:

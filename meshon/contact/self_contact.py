@@ -35,6 +35,8 @@ REST_GAP_FLOOR = 1e-9  # region units: pairs closer at rest than this (numerical
 class SelfContact:
     """Barrier (a :class:`~meshon.contact.potential.ContactPotential`) and path check of the accessory's own pairs."""
 
+    bounds_every_pair = True  # min_distance bounds every pair of its own that may meet
+
     def __init__(self, rest: np.ndarray, faces: np.ndarray, edges: np.ndarray, h: float, min_distance: float,
                  rings: int, ccd_tolerance: float, area_weighted: bool = False, ccd_method: str = "tight_inclusion") -> None:
         n = len(rest)

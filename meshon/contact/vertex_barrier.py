@@ -39,6 +39,8 @@ def edge_samples(vertices: np.ndarray, edges: np.ndarray, spacing: float, max_sa
 class VertexFaceBarrier:
     """b_h on the distances of accessory vertices (and optional edge points / near base vertices) to the other mesh."""
 
+    bounds_every_pair = False  # its distances are of vertices (and edge points): edge-edge pairs can be closer
+
     def __init__(self, problem: CompositionProblem, h: float, edge_points: tuple[np.ndarray, np.ndarray] | None,
                  base_side: bool) -> None:
         self.problem, self.h, self.base_side = problem, h, base_side

@@ -34,8 +34,8 @@ from tqdm import tqdm
 
 from meshon.contact.ccd import BaseContactPath, ContinuousCollision
 from meshon.contact.ipc_barrier import IPCBarrier, set_ipc_threads
-from meshon.contact.potential import ContactPotential
-from meshon.contact.safe_step import safe_step
+from meshon.contact.potential import ContactPotential, known_separation
+from meshon.contact.safe_step import PathCheck, safe_step
 from meshon.contact.vertex_barrier import VertexFaceBarrier, edge_samples
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
@@ -147,10 +147,13 @@ class _Finetune:
     def accept(self, old: ParameterState, new: ParameterState) -> float:
         """The safe fraction of the step old -> new; the parameters are set to it."""
         start = self.accepted
-        checks = [] if self.ccd is None else [BaseContactPath(self.ccd, self.problem.accessory_faces,
-                                                              PosedAccessory(self.problem, start))]
-        alpha = safe_step(start.apply(self.problem.accessory_vertices), RigidStep(self, old, new), checks,
-                          self.cfg.max_backtracks)
+        world = start.apply(self.problem.accessory_vertices)  # (V, 3)
+        checks: list[PathCheck] = []
+        if self.ccd is not None:
+            surface = PosedAccessory(self.problem, start)
+            separation = known_separation(self.potential, world, surface)  # motions shorter than it skip the CCD
+            checks = [BaseContactPath(self.ccd, self.problem.accessory_faces, surface, separation)]
+        alpha = safe_step(world, RigidStep(self, old, new), checks, self.cfg.max_backtracks)
         self.params.load_state(_blend(old, new, alpha))
         return alpha
 
