@@ -4,7 +4,10 @@ import numpy as np
 import trimesh
 import trimesh.transformations as tt
 
-from meshon.contact.ccd import ContinuousCollision
+from meshon.contact.ccd import BaseContactPath, ContinuousCollision
+from meshon.contact.ipc_barrier import IPCBarrier
+from meshon.contact.potential import known_separation
+from meshon.contact.vertex_barrier import VertexFaceBarrier
 from meshon.geometry.accessory import PosedAccessory
 from meshon.geometry.intersection import IntersectionTest
 from tests.conftest import compose_config, problem_of, sheet
@@ -68,3 +71,24 @@ def test_edge_sweeping_across_an_edge_is_caught():
     assert not IntersectionTest(problem).intersects(end_pose)
     ccd = ContinuousCollision(problem, reach=0.05, min_distance=1e-4, tolerance=CCD_TOLERANCE)
     assert not ccd.step_is_free(start, end, problem.accessory_faces, distance)
+
+
+def test_a_motion_shorter_than_the_known_separation_skips_the_ccd_and_a_longer_one_does_not(monkeypatch):
+    problem = _box_over_sheet()  # the box's bottom 0.04 file units above the sheet
+    h = 0.5 * 0.04 / problem.frames.region_diagonal  # region units: the bottom lies 2 h above the sheet
+    barrier = IPCBarrier(problem, h, 3 * h)  # reach h: the bottom is beyond it, so it reports h
+    start_pose = problem.frames.matrix_to_pose(np.eye(4))
+    start = start_pose.apply(problem.accessory_vertices)
+    separation = known_separation(barrier, start, PosedAccessory(problem, start_pose))
+    assert separation == h  # a lower bound on every pair's distance (the true one is 2 h)
+    assert known_separation(VertexFaceBarrier(problem, h, None, base_side=False), start,
+                            PosedAccessory(problem, start_pose)) is None  # vertex distances bound no edge-edge pair
+    ccd = ContinuousCollision(problem, reach=0.02, min_distance=1e-4, tolerance=CCD_TOLERANCE)
+    path = BaseContactPath(ccd, problem.accessory_faces, PosedAccessory(problem, start_pose), separation)
+    swept = []
+    monkeypatch.setattr(ccd, "step_is_free", lambda *args: swept.append(args) or ContinuousCollision.step_is_free(ccd, *args))
+    down = np.array([0.0, 0.0, -1.0])
+    assert path.step_is_free(start, start + 0.9 * (h - 1e-4) * down)  # provably free: no CCD
+    assert swept == []
+    assert not path.step_is_free(start, start + 0.05 / problem.frames.region_diagonal * down * 2)  # through the sheet
+    assert len(swept) == 1  # longer than the separation: the CCD decides
