@@ -69,12 +69,17 @@ def result_geometry(record: dict, loaded: Any) -> Any:
     return apply_matrix(np.asarray(record["matrix"]), loaded.accessory.vertices)
 
 
+def evaluation_dir(store: str | Path, key: str) -> Path:
+    """The store's folder of one evaluation."""
+    return Path(store) / "evaluations" / key
+
+
 @task(name="evaluate", cache_key_fn=_cache_key, persist_result=True, result_serializer="json")
 def evaluate_result(example: dict, record: dict, text: str, cfg: dict, store: str) -> dict:
     """Render the result (base + fitted accessory, grey, ``cfg.render.views`` views) and score the renders."""
 
     key = evaluation_key(record, cfg, text)
-    out = Path(store) / "evaluations" / key
+    out = evaluation_dir(store, key)
     return compute_once(store, "evaluations", "evaluate", key, out, RECORD,
                         lambda folder: _evaluate(example, record, text, cfg, key, out, folder))
 
@@ -117,7 +122,7 @@ def _evaluate(example: dict, record: dict, text: str, cfg: dict, key: str, out: 
 
 def evaluation_is_stored(example: dict, record: dict, text: str, cfg: dict, store: str) -> bool:
     """Whether the store holds this evaluation already (the task's arguments; running it would only read it)."""
-    return (Path(store) / "evaluations" / evaluation_key(record, cfg, text) / RECORD).is_file()
+    return (evaluation_dir(store, evaluation_key(record, cfg, text)) / RECORD).is_file()
 
 
 def evaluation_is_complete(evaluation: dict) -> bool:

@@ -105,11 +105,16 @@ def load_problem(example: dict) -> tuple[Any, Any]:
                     tuple(sorted(example["bvh"].items())), example["device"])
 
 
+def stage_dir(store: str | Path, name: str, key: str) -> Path:
+    """The store's folder of one stage result."""
+    return Path(store) / "stages" / name / key
+
+
 def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,
               on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> dict:
     """Run one stage from the upstream record (or read the record another process computed); return it as a dict."""
     key = stage_key(spec.name, example, upstream, cfg, on_intersecting_start)
-    out = Path(store) / "stages" / spec.name / key
+    out = stage_dir(store, spec.name, key)
     return compute_once(store, "stages", spec.name, key, out, RECORD,
                         lambda folder: _compute(spec, example, upstream, cfg, key, out, folder, on_intersecting_start,
                                                 progress))
@@ -190,7 +195,7 @@ def stage_task(spec: StageSpec, key_view: KeyView | None = None) -> Task:
 def stage_is_stored(name: str, example: dict, upstream: dict | None, cfg: dict, store: str,
                     on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> bool:
     """Whether the store holds this stage's record already (the task's arguments; running it would only read it)."""
-    return (Path(store) / "stages" / name / stage_key(name, example, upstream, cfg, on_intersecting_start) / RECORD).is_file()
+    return (stage_dir(store, name, stage_key(name, example, upstream, cfg, on_intersecting_start)) / RECORD).is_file()
 
 
 def record_is_complete(record: dict) -> bool:

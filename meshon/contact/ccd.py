@@ -144,16 +144,16 @@ class BaseContactPath:
     surface: AccessorySurface
     start_separation: float | None = None
 
-    def stepsize(self, start: np.ndarray, end: np.ndarray) -> float:
+    def _too_short_to_close(self, start: np.ndarray, end: np.ndarray) -> bool:
+        """Whether the known separation alone proves the motion start -> end (V, 3) free."""
         separation = self.start_separation
-        if separation is not None and motion_is_free(start, end, separation,
-                                                     min(self.ccd.min_distance, 0.5 * separation), movers=1):
+        return separation is not None and motion_is_free(start, end, separation,
+                                                         min(self.ccd.min_distance, 0.5 * separation), movers=1)
+
+    def stepsize(self, start: np.ndarray, end: np.ndarray) -> float:
+        if self._too_short_to_close(start, end):
             return 1.0
-        return self.ccd.stepsize(start, end, self.faces, self.surface, start_separation=separation)
+        return self.ccd.stepsize(start, end, self.faces, self.surface, start_separation=self.start_separation)
 
     def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
-        separation = self.start_separation
-        if separation is not None and motion_is_free(start, end, separation,
-                                                     min(self.ccd.min_distance, 0.5 * separation), movers=1):
-            return True
-        return self.ccd.step_is_free(start, end, self.faces, self.surface)
+        return self._too_short_to_close(start, end) or self.ccd.step_is_free(start, end, self.faces, self.surface)
