@@ -46,7 +46,7 @@ from meshon.core.certificate import POSE_METRICS
 from meshon.core.errors import InputError
 from meshon.io.atomic import write_json
 from meshon.io.example import read_example_spec
-from tasks.baseline import baseline_task
+from tasks.baseline import baseline_spec, baseline_task
 from tasks.evaluate import evaluate_result, evaluation_is_complete, evaluation_is_stored, prompt_text
 from tasks.export import export_outputs
 from tasks.stage import record_is_complete, stage_is_stored
@@ -128,8 +128,11 @@ class Runs:
                 state = _finished(call["task"].with_options(refresh_cache=True).submit(*args))
             if state.is_completed():
                 result = state.result()
-                reused = state.name == "Cached" or (isinstance(result, dict) and "computed_by" in result
-                                                    and not computed_here(result))
+                # reused: computed by another run (a result this run computed for another chain is not reused)
+                if isinstance(result, dict) and "computed_by" in result:
+                    reused = not computed_here(result)
+                else:
+                    reused = state.name == "Cached"
                 call["result"], call["cached"], call["error"] = result, reused, None
             else:
                 call["result"], call["cached"], call["error"] = None, False, _reason(state)
@@ -203,14 +206,14 @@ def _submit_methods(examples: dict[str, dict], cfg: dict) -> tuple[Runs, dict[tu
             if method in BASELINES:
                 key = (name, method)
                 runs.submit(key, baseline_task(method), item["example"], None, {**cfg["baseline"], "method": method},
-                            store, "raise", progress, stored=functools.partial(stage_is_stored, method))
+                            store, "raise", progress, stored=functools.partial(stage_is_stored, baseline_spec(method)))
                 plans[name, method] = [key]
                 continue
             plan, upstream = ablation_plan(method, cfg), None
             for key, stage in zip(_chain_keys(name, plan), plan, strict=True):
                 upstream = runs.submit(key, stage.task.task, item["example"], upstream, stage.cfg, store,
                                        stage.on_intersecting_start, progress,
-                                       stored=functools.partial(stage_is_stored, stage.task.spec.name))
+                                       stored=functools.partial(stage_is_stored, stage.task.spec))
             plans[name, method] = _chain_keys(name, plan)
     return runs, plans
 

@@ -5,15 +5,21 @@ The stages are Python-bound between their native kernels, so threads share one c
 caps its native thread pools (torch, OpenMP, BLAS) at ``threads_per_worker``, so two workers on two
 cores do not oversubscribe them, and sends MeshOn's log records (``meshon.*``) to this process, where
 they reach the same handlers (console and Hydra's log file) as the flow's own; Prefect's own records
-take Prefect's way.
+take Prefect's way. A task whose cache key an earlier task of the flow is still computing waits for
+it in the flow's process, not in a worker, and then reads its result from the cache: two stage chains
+that reach the same pose (MeshOn's keys hold what a stage starts from) compute what follows once,
+while the other worker runs something else.
 """
 
+import concurrent.futures
 import contextvars
 import logging
 import logging.handlers
 import multiprocessing
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
+from types import SimpleNamespace
 from typing import Any
 
 from prefect.logging.handlers import APILogHandler
@@ -68,6 +74,8 @@ class LoggingProcessPoolTaskRunner(ProcessPoolTaskRunner):
     def __init__(self, max_workers: int | None = None, threads_per_worker: int = 0) -> None:
         super().__init__(max_workers=max_workers)
         self.threads_per_worker = threads_per_worker
+        self.computing: dict[str, concurrent.futures.Future] = {}  # cache key -> done when its latest task ends
+        self.computing_lock = threading.Lock()
 
     def duplicate(self) -> "LoggingProcessPoolTaskRunner":  # a flow run gets a copy of the flow's runner
         copy = type(self)(max_workers=self._max_workers, threads_per_worker=self.threads_per_worker)
@@ -100,6 +108,41 @@ class LoggingProcessPoolTaskRunner(ProcessPoolTaskRunner):
         self._resolver_executor = ThreadPoolExecutor(max_workers=WAITING_THREADS, thread_name_prefix="meshon-upstream")
         return self
 
+    def _resolve_futures_and_submit(self, task: Any, task_run_id: Any, parameters: dict[str, Any], wait_for: Any,
+                                    dependencies: Any, context: dict[str, Any], env: dict[str, str]) -> Any:
+        # Prefect's, in a waiting thread of the flow's process: a task whose cache key an earlier one is computing
+        # waits here for it (then finds its result cached), so that no worker idles on the store's lock of the key
+        key = self._cache_key(task, parameters)
+        done: concurrent.futures.Future = concurrent.futures.Future()
+        earlier = None
+        if key is not None:
+            with self.computing_lock:
+                earlier, self.computing[key] = self.computing.get(key), done
+        if earlier is not None:
+            concurrent.futures.wait([earlier])
+        try:
+            future = super()._resolve_futures_and_submit(task, task_run_id, parameters, wait_for, dependencies,
+                                                         context, env)
+        except BaseException:
+            done.set_result(None)
+            raise
+        future.add_done_callback(lambda _: done.set_result(None))
+        return future
+
+    @staticmethod
+    def _cache_key(task: Any, parameters: dict[str, Any]) -> str | None:
+        """The task's cache key from its resolved parameters (MeshOn's key functions read the task's name and its
+        parameters only); None for a task without one, one told to refresh its cache, or a failed upstream."""
+        from prefect.utilities.engine import resolve_inputs_sync
+
+        if task.cache_key_fn is None or task.refresh_cache:
+            return None
+        try:
+            resolved = resolve_inputs_sync(parameters, return_data=True, max_depth=-1)
+        except Exception:  # noqa: BLE001 - a failed upstream: Prefect reports it when it resolves them itself
+            return None
+        return task.cache_key_fn(SimpleNamespace(task=task, parameters=resolved), resolved)
+
     def _forward_subprocess_messages(self) -> None:
         # Prefect's thread that sends the workers' events and logs to the API: a new thread starts from Prefect's
         # import-time settings (no API URL: it would boot a temporary server of its own), so run it in the flow's
@@ -123,7 +166,8 @@ class LoggingProcessPoolTaskRunner(ProcessPoolTaskRunner):
             self.exported = {}
 
     def __getstate__(self) -> dict[str, Any]:  # a flow run's context carries its runner into the workers
-        state = {k: v for k, v in self.__dict__.items() if k not in ("records", "listener", "_initargs", "exported", "context")}
+        local = ("records", "listener", "_initargs", "exported", "context", "computing", "computing_lock")
+        state = {k: v for k, v in self.__dict__.items() if k not in local}
         return {**state, "in_worker": True}
 
 

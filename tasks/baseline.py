@@ -12,9 +12,12 @@ from meshon.pipeline import StageSpec
 from tasks.stage import stage_task
 
 
+def baseline_spec(method: str) -> StageSpec:
+    """One baseline as a stage: its config section is ``conf/baseline`` plus ``method``."""
+    return StageSpec(method, "meshon.baselines.registration:register_baseline", "meshon.baselines.config:BaselineConfig")
+
+
 @functools.cache
 def baseline_task(method: str) -> Task:
-    """The cached task of one baseline; its config section is ``conf/baseline`` plus ``method``."""
-    spec = StageSpec(method, "meshon.baselines.registration:register_baseline",
-                     "meshon.baselines.config:BaselineConfig")
-    return stage_task(spec)
+    """The cached task of one baseline."""
+    return stage_task(baseline_spec(method))

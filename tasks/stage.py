@@ -1,9 +1,12 @@
 """What every stage task shares: cache keys, the stage's artifacts and its record.
 
 Cache key of a stage = sha256(stage name, content hash of the example's files and the
-``region`` settings, the upstream stage's key, the stage's own config section, what it does with
-an intersecting start, the meshon code hash, the task wrappers' hash). So a re-run reuses every
-unchanged stage, and a change to ``step3.*`` re-runs Step 3 and what follows it only. Artifacts
+``region`` settings, the start it takes from the upstream record (its pose, the alternatives it
+follows and the context: what :func:`meshon.pipeline.next_start` hands over), the stage's own config
+section, what it does with an intersecting start, the meshon code hash, the task wrappers' hash).
+So a re-run reuses every unchanged stage, a change to ``step3.*`` re-runs Step 3 and what follows
+it only, and two chains whose upstream stages end at the same pose share everything after it (the
+benchmark's Init ablation, when the search picks the file's own orientation). Artifacts
 live in ``<store>/stages/<stage>/<key>/`` (written as one folder, under the key's lock: see
 :mod:`tasks.store`); Prefect's cache records (small JSON) in ``<store>/prefect``.
 """
@@ -23,7 +26,7 @@ from meshon.core.stage import StageRecord
 from meshon.core.version import code_version
 from meshon.io.atomic import write_json
 from meshon.io.example import load_example
-from meshon.pipeline import OnIntersectingStart, StageSpec
+from meshon.pipeline import OnIntersectingStart, StageSpec, next_start
 from tasks.store import compute_once, provenance
 
 # torch, Open3D and ipctk are imported only when a stage really runs (inside the functions below),
@@ -58,26 +61,30 @@ def _key_view(stage: str) -> KeyView | None:
     return KEY_VIEWS.get(stage)
 
 
-def stage_key(stage: str, example: dict, upstream: dict | None, cfg: dict,
+def start_content(spec: StageSpec, upstream: dict | None) -> dict | None:
+    """What the stage takes from the upstream record (the hand-off of :func:`meshon.pipeline.next_start`), as JSON."""
+    if upstream is None:
+        return None
+    record = StageRecord.from_dict(upstream)
+    start = next_start(spec, record)
+    return {"pose": record.pose.to_dict(), "alternatives": [p.to_dict() for p in start.alternatives],
+            "context": start.context}
+
+
+def stage_key(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict,
               on_intersecting_start: OnIntersectingStart = "raise") -> str:
-    view = _key_view(stage)
+    view = _key_view(spec.name)
     cfg = view(cfg) if view is not None else cfg
     payload = {
-        "stage": stage,
+        "stage": spec.name,
         "example": {k: v for k, v in example.items() if k != "dir"},  # file contents + region settings, not paths
-        "upstream": upstream["key"] if upstream else None,
+        "start": start_content(spec, upstream),  # what upstream ended at, not how it got there
         "cfg": cfg,
         "on_intersecting_start": on_intersecting_start,
         "code": code_version(),
         "tasks": tasks_version(),
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:20]
-
-
-def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
-    """Prefect ``cache_key_fn``: the stage key (the task name is the stage name)."""
-    return stage_key(context.task.name, parameters["example"], parameters.get("upstream"), parameters["cfg"],
-                     parameters.get("on_intersecting_start", "raise"))
 
 
 @functools.lru_cache(maxsize=2)
@@ -113,7 +120,7 @@ def stage_dir(store: str | Path, name: str, key: str) -> Path:
 def run_stage(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,
               on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> dict:
     """Run one stage from the upstream record (or read the record another process computed); return it as a dict."""
-    key = stage_key(spec.name, example, upstream, cfg, on_intersecting_start)
+    key = stage_key(spec, example, upstream, cfg, on_intersecting_start)
     out = stage_dir(store, spec.name, key)
     return compute_once(store, "stages", spec.name, key, out, RECORD,
                         lambda folder: _compute(spec, example, upstream, cfg, key, out, folder, on_intersecting_start,
@@ -134,7 +141,6 @@ def _compute(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, k
     from meshon.io.atomic import atomic_write
     from meshon.io.export import write_deformed_accessory, write_fitted_accessory
     from meshon.metrics import pose_metrics
-    from meshon.pipeline import next_start
     from meshon.pipeline import run_stage as solve_stage
 
     problem, loaded = load_problem(example)
@@ -184,6 +190,11 @@ def stage_task(spec: StageSpec, key_view: KeyView | None = None) -> Task:
     if key_view is not None:
         KEY_VIEWS[spec.name] = key_view
 
+    def cache_key_fn(context: Any, parameters: dict[str, Any]) -> str:
+        """Prefect's ``cache_key_fn``: the stage key."""
+        return stage_key(spec, parameters["example"], parameters.get("upstream"), parameters["cfg"],
+                         parameters.get("on_intersecting_start", "raise"))
+
     @task(name=spec.name, cache_key_fn=cache_key_fn, persist_result=True, result_serializer="json")
     def run(example: dict, upstream: dict | None, cfg: dict, store: str,
             on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> dict:
@@ -192,10 +203,11 @@ def stage_task(spec: StageSpec, key_view: KeyView | None = None) -> Task:
     return run
 
 
-def stage_is_stored(name: str, example: dict, upstream: dict | None, cfg: dict, store: str,
+def stage_is_stored(spec: StageSpec, example: dict, upstream: dict | None, cfg: dict, store: str,
                     on_intersecting_start: OnIntersectingStart = "raise", progress: bool = True) -> bool:
     """Whether the store holds this stage's record already (the task's arguments; running it would only read it)."""
-    return (stage_dir(store, name, stage_key(name, example, upstream, cfg, on_intersecting_start)) / RECORD).is_file()
+    key = stage_key(spec, example, upstream, cfg, on_intersecting_start)
+    return (stage_dir(store, spec.name, key) / RECORD).is_file()
 
 
 def record_is_complete(record: dict) -> bool:

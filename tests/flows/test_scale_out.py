@@ -66,3 +66,26 @@ def test_a_sweep_job_runs_through_submitits_local_executor(tmp_path, flow_env):
     assert json.loads((sweep / "0" / "metrics.json").read_text())["overall"]["intersection_free"]
     summary = pd.read_csv(sweep / "sweep_summary.csv")
     assert summary["status"].tolist() == ["ok"]
+
+
+@pytest.mark.usefixtures("prefect_server")
+def test_two_chains_that_reach_the_same_pose_compute_what_follows_once(tmp_path, caplog):
+    # the Init row differs from ours in a setting that the file's orientation ignores: the same pose, another key
+    caplog.set_level(logging.INFO)
+    cfg = compose_config(*FAST, f"store_dir={tmp_path / 'store'}", "methods=[ours,init]",
+                         "ablation_init.include_input_placement=true", "+ablation_init.search_iterations=7",
+                         "evaluation.semantic.enabled=false", "report=false", "export=[]", "evaluation.render.width=32",
+                         "evaluation.render.height=32", "task_runner.name=processes", "task_runner.max_workers=2",
+                         "pipeline=[init,step1,step2]", name="benchmark")
+    rows = run_benchmark([EXAMPLES / "torus_capsule"], cfg, tmp_path / "out")
+    assert [(r["status"], r["cached"]) for r in rows] == [("ok", False), ("ok", False)]
+    records = {}
+    for path in (tmp_path / "store" / "stages").glob("*/*/record.json"):
+        records.setdefault(path.parent.parent.name, []).append(json.loads(path.read_text()))
+    inits = records["initialize"]
+    assert len(inits) == 2 and inits[0]["pose"] == inits[1]["pose"]
+    assert len(records["step1_tight_fit"]) == 1 and len(records["step2_trajectory"]) == 1  # computed once for both
+    table = pd.read_csv(tmp_path / "out" / "results.csv").set_index("method")
+    assert table.loc["ours", "region_gap_median"] == table.loc["init", "region_gap_median"]
+    # the second chain waited in the flow's process, not in a worker holding the store's lock
+    assert not [r for r in caplog.records if "another process is computing it" in r.getMessage()]
