@@ -22,7 +22,7 @@ report: true               # report.html with renders and plots
 task_runner:               # Prefect task runner of the flow
   name: processes          # processes | threads | dask
   max_workers: 2           # processes, threads: concurrent tasks (stages of different examples); 1 = one at a time
-  threads_per_worker: 1    # processes: native threads (torch, OpenMP, BLAS) of each worker process; 0 = the libraries' own
+  threads_per_worker: 1    # processes: native threads (OpenMP, BLAS, torch until a stage sets torch_threads) of each worker process; 0 = the libraries' own
   address: null            # dask: scheduler address (null: a local cluster of `n_workers`)
   n_workers: 2
 

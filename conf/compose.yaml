@@ -22,6 +22,9 @@ progress: true           # progress bars
 device: auto             # torch device of every stage's tensors, SDS and the semantic scores: auto (cuda when torch
                          # sees a GPU, else cpu, said in the log) | cpu | cuda | cuda:<n>; the Embree BVH, ipctk's
                          # barrier and CCD and the Poisson solve run on the CPU whatever it says
+torch_threads: 1         # torch's intra-op CPU threads where a stage runs (0 = torch's default, one per core): its tensors are small and
+                         # its spinning threads contend with FCPW's and ipctk's parallel queries (1 thread: Init-Step 3 0.8x the time on
+                         # 2 cores, the same results; docs/benchmarks/README.md). Part of the stage keys, like device.
 pipeline: [init, step1, step2, step3, step4]      # the stages, in order (config sections; tasks/<stage>.py);
                          # 'pipeline=[init,step1,step2,step3]' gives the rigid result
 

@@ -30,9 +30,10 @@ class PlannedStage:
 
 def example_entry(spec: ExampleSpec, cfg: dict[str, Any]) -> dict[str, Any]:
     """What the stage tasks get of an example: its folder, the content hash of its files, the region settings,
-    the BVH backend and the tensors' device (``cfg["region"]``, ``cfg["bvh"]``, ``cfg["device"]``, as written)."""
+    the BVH backend, the tensors' device and torch's CPU threads (``cfg["region"]``, ``cfg["bvh"]``, ``cfg["device"]``,
+    ``cfg["torch_threads"]``, as written)."""
     return {"dir": str(spec.root), "fingerprint": spec.fingerprint(), "region": cfg["region"], "bvh": cfg["bvh"],
-            "device": cfg["device"]}
+            "device": cfg["device"], "torch_threads": cfg["torch_threads"]}
 
 
 def compose_plan(cfg: dict[str, Any]) -> list[PlannedStage]:

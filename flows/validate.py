@@ -48,6 +48,8 @@ def check_config(cfg: dict[str, Any]) -> None:
     RegionConfig(**cfg["region"])
     RigConfig(**cfg["rig"])
     check_device(cfg["device"])
+    if not (isinstance(cfg["torch_threads"], int) and cfg["torch_threads"] >= 0):
+        raise ConfigError(f"torch_threads must be an integer >= 0 (0: torch's default), got {cfg['torch_threads']!r}")
     check_bvh(BVHConfig(**cfg["bvh"]))
     for stage in stages:
         stage.spec.make_config(cfg[stage.section])

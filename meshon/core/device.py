@@ -48,6 +48,19 @@ def resolve_device(name: str, key: str = "device") -> torch.device:
     return device
 
 
+def set_torch_threads(threads: int) -> None:
+    """torch's intra-op CPU threads in this process (0: torch's default, one per core).
+
+    The stages' tensors are small (10^3-10^5 elements) and run between FCPW's, Embree's and ipctk's
+    own parallel queries, so torch's spinning OpenMP threads mostly contend with those for the cores:
+    one thread was measured 0.8x the time of Init-Step 3 on two cores (docs/benchmarks/README.md)."""
+    import torch
+
+    require(threads >= 0, f"torch_threads must be >= 0, got {threads}")
+    if threads > 0 and torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)
+
+
 def describe(name: str, device: torch.device) -> str:
     """For the log: which device runs the tensors, and why when ``auto`` fell back to the CPU."""
     if name == "auto" and device.type == "cpu":

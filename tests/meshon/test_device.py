@@ -7,7 +7,15 @@ import pytest
 import torch
 
 from benchmarks.common import run_stages
-from meshon.core.device import DeviceUnavailable, check_device_name, describe, on_device, resolve_device, to_numpy
+from meshon.core.device import (
+    DeviceUnavailable,
+    check_device_name,
+    describe,
+    on_device,
+    resolve_device,
+    set_torch_threads,
+    to_numpy,
+)
 from meshon.core.errors import ConfigError
 from meshon.metrics import pose_metrics
 
@@ -93,3 +101,18 @@ def test_the_command_checks_the_device_before_init(monkeypatch):
     check_config(compose_config("device=cpu"))
     assert compose_config("device=cpu")["step4"]["sds"]["device"] == "cpu"  # one setting moves them all
     assert compose_config("device=cpu")["bvh"]["device"] == "cpu"
+
+
+def test_torch_threads_are_set_and_zero_keeps_what_torch_has():
+    before = torch.get_num_threads()
+    try:
+        set_torch_threads(2)
+        assert torch.get_num_threads() == 2
+        set_torch_threads(1)
+        assert torch.get_num_threads() == 1
+        set_torch_threads(0)  # torch's own setting stays
+        assert torch.get_num_threads() == 1
+        with pytest.raises(ConfigError, match="torch_threads must be >= 0"):
+            set_torch_threads(-1)
+    finally:
+        torch.set_num_threads(before)
