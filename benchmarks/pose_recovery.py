@@ -11,6 +11,13 @@ Each trial moves the accessory by a random rigid perturbation (rotation up to 25
 within +-20%, offset of a third of its bounding-box diagonal), fits it back with the compose
 flow's stages and reports the vertex RMS distance to the artist's placement, relative to the
 accessory's bounding-box diagonal, and whether the result is intersection-free (independent check).
+
+``--arbitrary`` places it as an asset may arrive instead: any rotation (uniform on SO(3)) and an
+offset of ``--offset`` accessory diagonals (default 2), so the input placement is no candidate and
+the orientation comes from ``init.orientation`` alone. Every row also says where the fit sits: the
+median gap of the region's vertices to the accessory (% of the base diagonal) and the share of the
+accessory's near vertices (within ``--radius`` x its diagonal of the base) whose nearest base face
+is a region face.
 """
 
 import argparse
@@ -34,13 +41,17 @@ from meshon.io.export import write_fitted_accessory
 from meshon.io.mesh import load_mesh
 
 
-def perturbation(rng: np.random.Generator, center: np.ndarray, diagonal: float) -> np.ndarray:
-    """4x4: rotation <= 25 deg and scale in [0.8, 1.2] about the centre, then an offset of diagonal / 3."""
+def perturbation(rng: np.random.Generator, center: np.ndarray, diagonal: float, arbitrary: bool = False,
+                 offset_diagonals: float = 1 / 3) -> np.ndarray:
+    """4x4: rotation <= 25 deg (any rotation if ``arbitrary``) and scale in [0.8, 1.2] about the centre, then an
+    offset of ``offset_diagonals`` x diagonal in a random direction."""
     axis = rng.normal(size=3)
     rot = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(rng.uniform(0, 25))).as_matrix()
+    if arbitrary:
+        rot = Rotation.random(random_state=rng).as_matrix()
     scale = rng.uniform(0.8, 1.2)
     direction = rng.normal(size=3)
-    offset = direction / np.linalg.norm(direction) * diagonal / 3
+    offset = direction / np.linalg.norm(direction) * diagonal * offset_diagonals
     m = np.eye(4)
     m[:3, :3] = scale * rot
     m[:3, 3] = center - scale * rot @ center + offset
@@ -68,14 +79,31 @@ def pair_example(base_file: Path, acc_file: Path, radius: float, folder: Path) -
     return folder
 
 
-def fit(folder: Path, cfg: dict) -> tuple[np.ndarray, Example]:
+def fit(folder: Path, cfg: dict) -> tuple[np.ndarray, Example, str]:
+    """Steps Init-3 on an example folder: the fitted 4x4 (base file units), the example, Init's choice."""
     example, problem = load_problem(folder, cfg)
-    pose = run_stages(problem, cfg)["step3"].pose
-    return problem.frames.pose_to_matrix(pose), example
+    runs = run_stages(problem, cfg)
+    chosen = str(runs["init"].result.metrics.get("chosen", ""))
+    return problem.frames.pose_to_matrix(runs["step3"].pose), example, chosen
 
 
-def recover(case_dir: Path, moved: np.ndarray, cfg: dict) -> dict:
-    """Move the example's accessory by ``moved`` (4x4), fit it back; vertex RMS / diagonal before and after."""
+def placement_on_region(base: TriangleMesh, region_faces: np.ndarray, fitted: np.ndarray, acc_faces: np.ndarray,
+                        near: float) -> dict:
+    """Where a fitted accessory (vertices (Va, 3) in base units) sits: the median gap of the region's vertices to it
+    (% of the base diagonal) and the share of its vertices within ``near`` of the base whose nearest base face is
+    a region face."""
+    face, bary = TriangleBVH(base.vertices, base.faces).closest(fitted)
+    nearest = np.einsum("nk,nkd->nd", bary, base.vertices[base.faces[face]])  # (Va, 3)
+    close = np.linalg.norm(fitted - nearest, axis=1) < near
+    region_vertices = base.vertices[np.unique(base.faces[region_faces])]  # (Vr, 3)
+    gaps = TriangleBVH(fitted, acc_faces).distance(region_vertices) / base.bbox_diagonal
+    return {"region_gap_median_pct": float(100 * np.median(gaps)),
+            "near_on_region": float(np.isin(face[close], region_faces).mean()) if close.any() else 0.0}
+
+
+def recover(case_dir: Path, moved: np.ndarray, cfg: dict, radius: float = 0.05) -> dict:
+    """Move the example's accessory by ``moved`` (4x4), fit it back; vertex RMS / diagonal before and after, and
+    where the fit sits on the region (:func:`placement_on_region`, near = ``radius`` x the accessory diagonal)."""
     original = load_example(case_dir)
     acc = original.accessory
     with tempfile.TemporaryDirectory() as tmp:
@@ -90,7 +118,7 @@ def recover(case_dir: Path, moved: np.ndarray, cfg: dict) -> dict:
         spec["accessory"]["mesh"] = acc_name
         spec["region"] = "region.txt"
         (folder / "example.yaml").write_text(yaml.safe_dump(spec))
-        matrix, example = fit(folder, cfg)
+        matrix, example, chosen = fit(folder, cfg)
     fitted = apply_matrix(matrix, example.accessory.vertices)
     rms = float(np.sqrt(((fitted - acc.vertices) ** 2).sum(axis=1).mean()) / acc.bbox_diagonal)
     start = example.accessory.vertices
@@ -99,7 +127,9 @@ def recover(case_dir: Path, moved: np.ndarray, cfg: dict) -> dict:
     free = not ipc_intersects(base.vertices, base.faces, fitted, acc.faces) and not vertices_inside(
         base.vertices, base.faces, fitted
     ).any()
-    return {"perturbed_rms": start_rms, "fitted_rms": rms, "intersection_free": bool(free)}
+    placed = placement_on_region(base, original.region_faces, fitted, acc.faces, radius * acc.bbox_diagonal)
+    return {"perturbed_rms": start_rms, "fitted_rms": rms, "intersection_free": bool(free), **placed,
+            "init": chosen}
 
 
 def main() -> None:
@@ -109,12 +139,17 @@ def main() -> None:
     parser.add_argument("--examples", nargs="*", default=["hat_head_makehuman", "glasses_head_hubs"])
     parser.add_argument("--pairs", nargs="*", default=[], help="base:accessory file names under --meshes")
     parser.add_argument("--meshes", type=Path, default=REPO / "data" / "meshes")
-    parser.add_argument("--radius", type=float, default=0.05, help="region of --pairs, x accessory diagonal")
+    parser.add_argument("--radius", type=float, default=0.05,
+                        help="region of --pairs, and 'near the base', x accessory diagonal")
+    parser.add_argument("--arbitrary", action="store_true", help="any rotation, offset of --offset diagonals")
+    parser.add_argument("--offset", type=float, default=None,
+                        help="offset, x accessory diagonal (default 1/3, or 2 with --arbitrary)")
     parser.add_argument("--output", type=Path, default=REPO / "docs" / "benchmarks" / "pose_recovery.json")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. step3.iterations=100")
     args = parser.parse_args()
     cfg = load_config(args.overrides)
     rng = np.random.default_rng(args.seed)
+    offset = args.offset if args.offset is not None else (2.0 if args.arbitrary else 1 / 3)
     rows = []
     pairs_tmp = tempfile.TemporaryDirectory(prefix="meshon-pairs-")
     pairs_dir = Path(pairs_tmp.name)
@@ -128,8 +163,8 @@ def main() -> None:
     for name, case_dir in cases.items():
         acc = load_example(case_dir).accessory
         for trial in range(args.trials):
-            moved = perturbation(rng, acc.vertices.mean(axis=0), acc.bbox_diagonal)
-            rows.append({"example": name, "trial": trial, **recover(case_dir, moved, cfg)})
+            moved = perturbation(rng, acc.vertices.mean(axis=0), acc.bbox_diagonal, args.arbitrary, offset)
+            rows.append({"example": name, "trial": trial, **recover(case_dir, moved, cfg, args.radius)})
             print(json.dumps(rows[-1]))  # noqa: T201
     pairs_tmp.cleanup()
     args.output.write_text(json.dumps(rows, indent=2))

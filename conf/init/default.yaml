@@ -15,6 +15,11 @@ search_lr_translation: 0.02
 search_lr_scale: 0.02
 proximity_threshold: 0.5       # l of the search fits, region units
 keep_input_margin: 0.2         # another orientation must score >20% better than the input's to replace it
+follow_candidates: 3           # unless the file's placement is kept: the next-best distinct candidates that Steps 1-3
+                               # also follow (Step 1 fits each, Steps 2 and 3 follow its minima); the tightest Step-3
+                               # end wins, so a short fit's score alone does not decide (0 = one candidate, the paper)
+candidate_distinct: 0.02       # a candidate is another one if its short fit ends this far (RMS surface distance,
+                               # x posed accessory diagonal) from every one kept
 seed: 0
 # orientation=vlm: the paper's multi-agent loop (supplementary "VLM"); which model answers is the `vlm` group
 semantic:

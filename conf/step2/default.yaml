@@ -19,6 +19,10 @@ loss_points: 2048          # vertices per side of L_p for the best-screened time
 screen_points: 256         # vertices per side of the first ranking of all n x m timesteps
 screen_keep: 200           # timesteps re-scored with loss_points
 alternative_targets: 2     # Step 1's other minima (lowest L_p first) that also get n trajectories; 0 = R1 only (the paper)
+free_per_target: 2         # free poses per target handed to Step 3: the tightest free timestep, then the next on other
+                           # trajectories lying apart (the tightest free timestep is a poor guide to where Step 3 ends
+                           # when the Step-1 pose sinks deep into the base); 1 = one (the paper)
+free_distinct: 0.05        # "apart": RMS surface distance, x posed accessory diagonal
 criterion: exact           # exact (edge crossings + winding numbers) | barrier (the paper's L_IPC > 0)
 barrier_h: 0.01            # h of the barrier criterion, region units
 seed: 0

@@ -38,5 +38,5 @@ ipc_threads: 1               # ipctk threads: 1 = the same inputs give the same 
                              # last digits run to run; on 2 cores 1 thread is no slower here); 0 = all cores
 max_backtracks: 8            # step halvings before a step is skipped
 max_points: null             # vertices per side in L_p; null = all
-alternative_starts: 2        # Step 2's free poses towards Step 1's other minima that Step 3 also runs from; the tightest end wins; 0 = the paper
+alternative_starts: 3        # Step 2's free poses towards Step 1's other minima that Step 3 also runs from; the tightest end wins; 0 = the paper
 seed: 0

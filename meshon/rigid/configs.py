@@ -36,6 +36,10 @@ class InitConfig:
     search_lr_scale: float
     proximity_threshold: float  # l of the search fits and of the tightness score, region units
     keep_input_margin: float  # relative score improvement needed to leave the preferred candidates
+    follow_candidates: int  # other search candidates (best score first) Steps 1-3 also follow when the file's
+    # placement is not kept; the tightest Step-3 end wins (0: one candidate, as the paper)
+    candidate_distinct: float  # a candidate is followed if its short fit ends this far from the ones kept
+    # (RMS nearest-vertex distance, x the posed accessory's bounding-box diagonal)
     seed: int
     semantic: SemanticConfig  # the VLM orientation search (orientation=vlm)
     vlm: VLMConfig  # which VLM answers it (the top-level `vlm` group)
@@ -48,7 +52,8 @@ class InitConfig:
         _positive("init", scale_factor=self.scale_factor, search_points=self.search_points,
                   proximity_threshold=self.proximity_threshold)
         _non_negative("init", translation_jitter=self.translation_jitter, random_candidates=self.random_candidates,
-                      search_iterations=self.search_iterations)
+                      search_iterations=self.search_iterations, follow_candidates=self.follow_candidates,
+                      candidate_distinct=self.candidate_distinct)
         require(0 <= self.keep_input_margin < 1, f"init.keep_input_margin must lie in [0, 1), got {self.keep_input_margin}")
 
 
@@ -93,6 +98,9 @@ class Step2Config:
     screen_points: int  # vertices per side of a first, cheap ranking of all n x m timesteps
     screen_keep: int  # timesteps re-ranked with loss_points after screening
     alternative_targets: int  # how many of Step 1's other minima also get a solve (0: R1 only, the paper)
+    free_per_target: int  # free poses per target handed on: its tightest free timestep, then the next ones on other
+    # trajectories that lie apart (1: one, the paper)
+    free_distinct: float  # "apart": RMS surface distance, x the posed accessory's bounding-box diagonal
     criterion: Literal["exact", "barrier"]  # edge crossings + winding numbers | the paper's L_IPC > 0
     barrier_h: float  # h of the "barrier" criterion, region units
     seed: int
@@ -100,10 +108,10 @@ class Step2Config:
     def __post_init__(self) -> None:
         _positive("step2", n_candidates=self.n_candidates, scale_min=self.scale_min, samples_per_round=self.samples_per_round,
                   max_rounds=self.max_rounds, proximity_threshold=self.proximity_threshold, loss_points=self.loss_points,
-                  screen_points=self.screen_points, barrier_h=self.barrier_h)
+                  screen_points=self.screen_points, barrier_h=self.barrier_h, free_per_target=self.free_per_target)
         _non_negative("step2", sigma_rotation=self.sigma_rotation, sigma_perpendicular=self.sigma_perpendicular,
                       sigma_parallel=self.sigma_parallel, screen_keep=self.screen_keep,
-                      alternative_targets=self.alternative_targets)
+                      alternative_targets=self.alternative_targets, free_distinct=self.free_distinct)
         require(self.timesteps >= 2, f"step2.timesteps must be at least 2 (both ends), got {self.timesteps}")
         require(self.scale_min <= self.scale_max,
                 f"step2.scale_min ({self.scale_min}) must not exceed step2.scale_max ({self.scale_max})")

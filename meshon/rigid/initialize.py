@@ -12,6 +12,11 @@ region centroid + optional Gaussian jitter, exactly as the paper. The orientatio
   The accessory's input orientation, and its input placement when it already sits near the
   region, are *preferred*: another candidate wins only when its score is lower by more than
   ``keep_input_margin`` (relative), since assets usually arrive upright in their file.
+  Unless the file's placement is kept, a short fit's score is only a first guess (an accessory
+  that swallows part of the base in its Step-1 minimum ends far off the region once freed), so
+  the next ``follow_candidates`` distinct candidates, best score first, are handed on as
+  ``alternatives``: Step 1 fits each, Steps 2 and 3 follow the minima, and the tightest Step-3
+  end (lowest L_p: region points off the accessory add l^2 each) wins.
 * ``orientation: input`` -- the file's orientation.
 """
 
@@ -27,7 +32,7 @@ from meshon.core.rotation import cube_rotations
 from meshon.core.stage import StageResult, StageStart
 from meshon.rigid.configs import InitConfig
 from meshon.rigid.objective import RigidDistances
-from meshon.rigid.tight_fit import descend_many
+from meshon.rigid.tight_fit import SurfaceSet, descend_many
 
 log = logging.getLogger(__name__)
 
@@ -117,7 +122,31 @@ def initialize(problem: CompositionProblem, start: StageStart, cfg: InitConfig, 
     if scores_arr[best_any] < (1.0 - cfg.keep_input_margin) * scores_arr[best_preferred]:
         chosen = best_any
     name = candidates[chosen][0]
-    log.info("init: chose %s (score %.4g; best preferred %.4g)", name, scores_arr[chosen], scores_arr[best_preferred])
-    table = [{"name": n, "score": float(s)} for (n, _, _), s in zip(candidates, scores_arr, strict=True)]
-    return StageResult(candidates[chosen][1], {"search_score": scores}, {"chosen": name}, details={"candidates": table})
+    followed = _followed(problem, cfg, candidates, fits, scores_arr, chosen) if name != "input placement" else []
+    log.info("init: chose %s (score %.4g; best preferred %.4g), %d others followed", name, scores_arr[chosen],
+             scores_arr[best_preferred], len(followed))
+    table = [{"name": n, "score": float(s), "followed": k in followed}
+             for k, ((n, _, _), s) in enumerate(zip(candidates, scores_arr, strict=True))]
+    return StageResult(candidates[chosen][1], {"search_score": scores}, {"chosen": name, "followed": len(followed)},
+                       details={"candidates": table}, alternatives=[candidates[k][1] for k in followed])
+
+
+def _followed(problem: CompositionProblem, cfg: InitConfig, candidates: list[tuple[str, Pose, bool]], fits: list,
+              scores: np.ndarray, chosen: int) -> list[int]:
+    """Indices of up to ``follow_candidates`` other candidates, best score first, whose short fits end apart from
+    the chosen one's and from each other's."""
+    if cfg.follow_candidates <= 0:
+        return []
+    rng = np.random.default_rng(cfg.seed)
+    local = problem.accessory_vertices
+    kept = SurfaceSet(local[rng.permutation(len(local))[: cfg.search_points]], cfg.candidate_distinct)
+    kept.add(fits[chosen][0])
+    followed: list[int] = []
+    for k in np.argsort(scores, kind="stable"):
+        if len(followed) == cfg.follow_candidates:
+            break
+        if k != chosen and kept.is_new(fits[k][0]):
+            kept.add(fits[k][0])
+            followed.append(int(k))
+    return followed
 

@@ -10,6 +10,9 @@ back into a basin already found is dropped, so R1's own basin keeps the full-res
 the lowest-L_p minimum, as in the paper; the others are returned as ``alternatives`` for Steps 2 and 3, which follow
 each of them and keep the tightest intersection-free result (:mod:`meshon.rigid.trajectory`,
 :mod:`meshon.rigid.finetune`).
+
+Init's other candidates (``start.alternatives``, when the search left the file's placement) get the
+same full fit, as one batch; each new minimum joins the list, and the restarts turn the lowest.
 """
 
 import logging
@@ -92,6 +95,23 @@ def restart_poses(problem: CompositionProblem, pose: Pose, angle: float) -> list
     return starts
 
 
+def _surface_set(problem: CompositionProblem, cfg: Step1Config) -> "SurfaceSet":
+    """An empty :class:`SurfaceSet` over ``restart_points`` accessory vertices, tolerance ``restart_distinct``."""
+    rng = np.random.default_rng(cfg.seed)
+    sample = problem.accessory_vertices[rng.permutation(len(problem.accessory_vertices))[: cfg.restart_points]]
+    return SurfaceSet(sample, cfg.restart_distinct)
+
+
+def _distinct(problem: CompositionProblem, cfg: Step1Config, minima: list[tuple[float, Pose]]) -> list[tuple[float, Pose]]:
+    """The minima (L_p, pose) lowest first, each kept if it lies apart from the ones kept before it."""
+    kept, out = _surface_set(problem, cfg), []
+    for value, pose in sorted(minima, key=lambda item: item[0]):
+        if kept.is_new(pose):
+            kept.add(pose)
+            out.append((value, pose))
+    return out
+
+
 class SurfaceSet:
     """Posed accessory vertex sets kept so far; tells a new minimum from one already found."""
 
@@ -121,8 +141,20 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
     distances = RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
     best_pose, best_value, losses = descend(start.required_pose("step1"), cfg.iterations, lrs, cfg.proximity_threshold,
                                             distances, progress)
+    own = [(best_value, best_pose)]  # the minima of the start pose and of Init's other candidates
+    if start.alternatives:
+        fits = descend_many(start.alternatives, cfg.iterations, lrs, cfg.proximity_threshold, distances, progress,
+                            "step1 Init's other candidates")
+        own += [(value, pose) for pose, value, _ in fits]
     if cfg.restart_angle <= 0 or cfg.restart_iterations <= 0:
-        return StageResult(best_pose, {"proximity": losses}, {"final_proximity": best_value})
+        if len(own) == 1:
+            return StageResult(best_pose, {"proximity": losses}, {"final_proximity": best_value})
+        minima = _distinct(problem, cfg, own)
+        return StageResult(minima[0][1], {"proximity": losses},
+                           {"final_proximity": minima[0][0], "other_minima": len(minima) - 1},
+                           details={"alternative_proximity": [v for v, _ in minima[1:]]},
+                           alternatives=[p for _, p in minima[1:]])
+    best_value, best_pose = min(own, key=lambda item: item[0])  # the restarts turn the lowest
 
     restart_distances = RigidDistances.build(problem, cfg.restart_points, cfg.seed, cfg.proximity_threshold)
     names, starts = zip(*restart_poses(problem, best_pose, cfg.restart_angle), strict=True)
@@ -132,11 +164,13 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
     found = [(name, float(v), pose_k) for name, v, pose_k in zip(names, values, fitted, strict=True)]
     # R1's basin keeps R1 (fitted on all points; a restart fits a subsample); then each restart, lowest
     # L_p first, is a new minimum if it lies farther than restart_distinct from every one kept
-    rng = np.random.default_rng(cfg.seed)
-    sample = problem.accessory_vertices[rng.permutation(len(problem.accessory_vertices))[: cfg.restart_points]]
-    kept = SurfaceSet(sample, cfg.restart_distinct)
+    kept = _surface_set(problem, cfg)
     kept.add(best_pose)
     minima, table = [(best_value, best_pose)], []
+    for value, pose_k in sorted(own, key=lambda item: item[0]):  # Init's candidates, fitted on all points like R1
+        if pose_k is not best_pose and kept.is_new(pose_k):
+            kept.add(pose_k)
+            minima.append((value, pose_k))
     for name, value, pose_k in sorted(found, key=lambda item: item[1]):
         new = kept.is_new(pose_k)
         table.append({"start": name, "proximity": value, "new_minimum": new})

@@ -14,6 +14,12 @@ When Step 1 found other minima besides R1 (its restarts, :mod:`meshon.rigid.tigh
 ``alternative_targets`` of them (lowest L_p first) get the same solve with n start poses, and the
 tightest intersection-free timestep over all of them is R2: the paper's criterion, searched over
 trajectories towards every Step-1 minimum.
+
+The tightest free timestep is a poor guide to where Step 3 ends when R1 sinks deep into the base
+(a snorkel mask whose R1 swallows part of the head: Step 3 from the tightest free timestep ends off
+the face, from the third tightest on another trajectory on it). So each target also hands on its
+next tightest free timesteps on other trajectories that lie apart (up to ``free_per_target`` in
+all); Step 3 runs from the alternatives, each target's tightest first, and keeps the tightest end.
 """
 
 import logging
@@ -29,6 +35,7 @@ from meshon.core.stage import StageResult, StageStart
 from meshon.geometry.intersection import IntersectionTest
 from meshon.rigid.configs import Step2Config
 from meshon.rigid.objective import RigidDistances
+from meshon.rigid.tight_fit import SurfaceSet
 
 log = logging.getLogger(__name__)
 
@@ -94,8 +101,12 @@ def _rank(
     return head + [(int(i), float(rough[i])) for i in rough_order[cfg.screen_keep :]]
 
 
-def _solve_toward(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool) -> tuple[Pose, float, dict[str, Any]]:
-    """n intersection-free start poses around ``pose1``, SLERPed to it: (tightest free timestep, its L_p, info)."""
+Solve = tuple[Pose, float, dict[str, Any], list[tuple[Pose, float]]]  # R2, its L_p, info, the other free poses
+
+
+def _solve_toward(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, progress: bool) -> Solve:
+    """n intersection-free start poses around ``pose1``, SLERPed to it: (tightest free timestep, its L_p, info,
+    the next ``free_per_target - 1`` tightest free timesteps on other trajectories that lie apart, with their L_p)."""
     rng = np.random.default_rng(cfg.seed)
     intersects = IntersectionCriterion(problem, cfg)
     sigma_rot, sigma_par = cfg.sigma_rotation, cfg.sigma_parallel
@@ -140,15 +151,46 @@ def _solve_toward(problem: CompositionProblem, pose1: Pose, cfg: Step2Config, pr
                 "criterion": cfg.criterion,
                 "ranked_proximity": [s for _, s in order[: cfg.screen_keep]],
             }
-            return pose, score, info
+            others = _other_free(problem, timesteps, order, rank + 1, (i, pose), cfg, intersects, fine)
+            info["timestep_checks"] = intersects.checks - checks_before
+            return pose, score, info, others
     raise AssertionError("unreachable: every start pose is intersection-free")
+
+
+def _other_free(problem: CompositionProblem, timesteps: list[tuple[int, int, Pose]], order: list[tuple[int, float]],
+                first: int, chosen: tuple[int, Pose], cfg: Step2Config, intersects: IntersectionCriterion,
+                fine: RigidDistances) -> list[tuple[Pose, float]]:
+    """After the chosen (trajectory, pose): the next tightest free timesteps (``order[first:]``: (index, L_p)
+    ascending), one per trajectory, each apart from the ones kept, up to ``free_per_target - 1``, with their L_p."""
+    if cfg.free_per_target <= 1:
+        return []
+    rng = np.random.default_rng(cfg.seed)
+    local = problem.accessory_vertices
+    kept = SurfaceSet(local[rng.permutation(len(local))[: cfg.screen_points]], cfg.free_distinct)
+    kept.add(chosen[1])
+    used, others = {chosen[0]}, []
+    for rank in range(first, len(order)):
+        idx, score = order[rank]
+        i, k, pose = timesteps[idx]
+        if i in used or not kept.is_new(pose):
+            continue
+        if k == 0 or not intersects(pose):
+            used.add(i)
+            kept.add(pose)
+            if rank >= cfg.screen_keep:  # a screening value (fewer points): score it like the others
+                score = fine.proximity_value(pose, cfg.proximity_threshold)
+            others.append((pose, score))
+            if len(others) == cfg.free_per_target - 1:
+                break
+    return others
 
 
 def trajectory_solve(problem: CompositionProblem, start: StageStart, cfg: Step2Config, *,
                      progress: bool = False) -> StageResult:
     """Run Step 2 towards the Step-1 pose and up to ``cfg.alternative_targets`` of Step 1's other
     minima (``start.alternatives``, lowest L_p first); returns the tightest intersection-free timestep
-    of them all, and the other targets' ones (tightest first) as ``alternatives``."""
+    of them all; the other targets' ones (tightest first), then every target's next free poses (tightest
+    first, :func:`_other_free`) as ``alternatives``."""
     pose1 = start.required_pose("step2")
     others = list(start.alternatives[: cfg.alternative_targets])
     solves = {0: _solve_toward(problem, pose1, cfg, progress)}  # target index -> (pose, L_p, info)
@@ -159,13 +201,17 @@ def trajectory_solve(problem: CompositionProblem, start: StageStart, cfg: Step2C
             log.warning("step2: Step-1 minimum %d of %d dropped: %s", k, len(others), error)
     order = sorted(solves, key=lambda k: solves[k][1])
     chosen = order[0]
-    pose, score, metrics = solves[chosen]
+    pose, score, metrics, _ = solves[chosen]
     ranked = metrics.pop("ranked_proximity")
     details: dict[str, Any] = {}
-    if others:  # the other targets' results are intersection-free starts for Step 3 too
+    if others:
         metrics.update(targets=1 + len(others), chosen_target=chosen)
         details["target_proximity"] = [solves[k][1] if k in solves else None for k in range(1 + len(others))]
-    log.info("step2: target %d of %d, trajectory %d timestep %d/%d, L_p %.4g", chosen, 1 + len(others),
-             metrics["chosen_trajectory"], metrics["chosen_timestep"], cfg.timesteps - 1, score)
+    # intersection-free starts for Step 3 too: the other targets' tightest, then every target's next ones
+    more = sorted((free for k in order for free in solves[k][3]), key=lambda item: item[1])
+    details["other_free_proximity"] = [value for _, value in more]
+    log.info("step2: target %d of %d, trajectory %d timestep %d/%d, L_p %.4g; %d other free poses", chosen,
+             1 + len(others), metrics["chosen_trajectory"], metrics["chosen_timestep"], cfg.timesteps - 1, score,
+             len(more))
     return StageResult(pose, {"ranked_proximity": ranked}, metrics, details=details,
-                       alternatives=[solves[k][0] for k in order[1:]] if others else [])
+                       alternatives=[solves[k][0] for k in order[1:]] + [free for free, _ in more])

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from benchmarks.pose_recovery import perturbation, recover
+from benchmarks.pose_recovery import pair_example, perturbation, recover
 from meshon.io.example import load_example
 from tests.conftest import EXAMPLES
 
@@ -19,3 +19,19 @@ def test_aviators_come_back_when_step1s_deepest_minimum_sinks_a_temple(cfg):
     row = recover(case, moved, cfg)
     assert row["perturbed_rms"] > 0.3
     assert row["fitted_rms"] < 0.10 and row["intersection_free"], row
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trial", [0, 2])
+def test_a_snorkel_mask_that_arrives_turned_and_far_away_ends_on_the_face(cfg, tmp_path, trial):
+    # --arbitrary, seed 0: trial 0's search picks a candidate whose Step-1 minimum, once freed, ends off the face;
+    # in trial 2 Step 3 from the tightest free timestep does. The previous version ended 10.0% and 9.9% off (region
+    # gap median; 38% and 48% of the near vertices over the region); the artist's placement: 3.4%, 99%.
+    meshes = EXAMPLES.parent / "meshes"
+    case = pair_example(meshes / "base_head_hubs.obj", meshes / "acc_mask_snorkel_hubs.obj", 0.05, tmp_path / "pair")
+    acc = load_example(case).accessory
+    rng = np.random.default_rng(0)
+    moved = [perturbation(rng, acc.vertices.mean(axis=0), acc.bbox_diagonal, True, 2.0) for _ in range(trial + 1)][-1]
+    row = recover(case, moved, cfg)
+    assert row["perturbed_rms"] > 1.5 and row["intersection_free"], row
+    assert row["near_on_region"] > 0.7 and row["region_gap_median_pct"] < 6.0, row

@@ -7,6 +7,7 @@ from evaluation.independent_check import ipc_intersects, vertices_inside
 from meshon.core.pose import Pose
 from meshon.core.rotation import axis_angle_to_matrix
 from meshon.core.stage import StageStart
+from meshon.geometry.intersection import IntersectionTest
 from meshon.metrics import pose_metrics
 from meshon.rigid.configs import Step1Config, Step2Config, Step3Config
 from meshon.rigid.finetune import rigid_finetune
@@ -87,7 +88,7 @@ def test_step1_restarts_keep_the_lowest_minimum_and_list_the_others(torus_proble
 def test_step2_goes_towards_the_step1_minimum_that_comes_tightest(torus_problem, torus_chain, cfg):
     good = torus_chain["step1"].pose
     far = Pose(good.rotation, good.translation + np.array([0.0, 0.0, 3.0]), good.scale)  # away from the finger
-    step2 = Step2Config(**{**cfg["step2"], "n_candidates": 30})
+    step2 = Step2Config(**{**cfg["step2"], "n_candidates": 30, "free_per_target": 1})
     alone = trajectory_solve(torus_problem, StageStart(good), step2)
     both = trajectory_solve(torus_problem, StageStart(far, (good, far)), step2)
     assert both.metrics["targets"] == 3 and both.metrics["chosen_target"] == 1
@@ -95,16 +96,34 @@ def test_step2_goes_towards_the_step1_minimum_that_comes_tightest(torus_problem,
     assert np.isclose(both.metrics["final_proximity"], alone.metrics["final_proximity"], rtol=1e-6)
     assert both.details["target_proximity"][0] > 2 * both.metrics["final_proximity"]
     assert pose_metrics(torus_problem, both.pose)["intersection_free"] and len(both.alternatives) == 2
-    paper = Step2Config(**{**cfg["step2"], "n_candidates": 30, "alternative_targets": 0})
+    paper = Step2Config(**{**cfg["step2"], "n_candidates": 30, "alternative_targets": 0, "free_per_target": 1})
     only_r1 = trajectory_solve(torus_problem, StageStart(far, (good,)), paper)
     assert "targets" not in only_r1.metrics and only_r1.alternatives == []  # the paper's Step 2: towards R1 only
     assert np.isclose(only_r1.metrics["final_proximity"], both.details["target_proximity"][0], rtol=1e-6)
     # a minimum with no free start pose near it (a tiny ring deep inside the finger) is dropped
     buried = Pose(good.rotation, np.zeros(3), 0.01)
-    few_rounds = Step2Config(**{**cfg["step2"], "n_candidates": 10, "max_rounds": 2})
+    few_rounds = Step2Config(**{**cfg["step2"], "n_candidates": 10, "max_rounds": 2, "free_per_target": 1})
     kept = trajectory_solve(torus_problem, StageStart(good, (buried,)), few_rounds)
     assert kept.metrics["targets"] == 2 and kept.details["target_proximity"][1] is None
     assert kept.metrics["chosen_target"] == 0 and kept.alternatives == []
+
+
+def test_step2_hands_on_the_next_free_poses_of_other_trajectories(torus_problem, torus_chain, cfg):
+    good = torus_chain["step1"].pose
+    one = Step2Config(**{**cfg["step2"], "n_candidates": 30, "alternative_targets": 0, "free_per_target": 1})
+    three = Step2Config(**{**cfg["step2"], "n_candidates": 30, "alternative_targets": 0, "free_per_target": 3})
+    alone = trajectory_solve(torus_problem, StageStart(good), one)
+    more = trajectory_solve(torus_problem, StageStart(good), three)
+    assert np.allclose(more.pose.matrix(), alone.pose.matrix())  # R2 is still the tightest free timestep
+    assert alone.alternatives == [] and len(more.alternatives) == 2
+    values = more.details["other_free_proximity"]
+    assert values == sorted(values) and values[0] >= more.metrics["final_proximity"]
+    test = IntersectionTest(torus_problem)
+    kept = SurfaceSet(torus_problem.accessory_vertices, 0.5 * three.free_distinct)  # the code measures on a sample
+    for pose in (more.pose, *more.alternatives):
+        assert not test.intersects(pose)
+        assert kept.is_new(pose)  # each lies apart from the ones before it
+        kept.add(pose)
 
 
 def test_step3_runs_from_every_free_start_and_keeps_the_tightest_end(torus_problem, torus_chain, cfg):
@@ -134,3 +153,16 @@ def test_descents_in_one_batch_follow_their_own_paths(torus_problem):
         assert np.allclose(pose.matrix(), alone_pose.matrix(), atol=1e-9)
         assert losses[-1] < losses[0]  # each really descended
     assert len({round(v, 6) for _, v, _ in together}) == 3
+
+
+def test_step1_fits_inits_other_candidates_and_keeps_the_lowest_minimum(torus_problem, torus_chain, cfg):
+    r1 = torus_chain["step1"].pose
+    turned = Pose(axis_angle_to_matrix(np.array([np.pi / 2, 0.0, 0.0])) @ r1.rotation, r1.translation, r1.scale)
+    start = StageStart(turned, (r1,))  # Init's chosen candidate, then a better one it followed
+    step1 = Step1Config(**{**cfg["step1"], "iterations": 30, "restart_angle": 0.0})
+    plain = tight_fit(torus_problem, StageStart(turned), step1)
+    both = tight_fit(torus_problem, start, step1)
+    assert plain.alternatives == []
+    assert both.metrics["final_proximity"] < plain.metrics["final_proximity"]  # the followed one is R1 now
+    assert both.metrics["other_minima"] == len(both.alternatives) == 1
+    assert np.isclose(both.details["alternative_proximity"][0], plain.metrics["final_proximity"])
