@@ -38,5 +38,8 @@ ipc_threads: 1               # ipctk threads: 1 = the same inputs give the same 
                              # last digits run to run; on 2 cores 1 thread is no slower here); 0 = all cores
 max_backtracks: 8            # step halvings before a step is skipped
 max_points: null             # vertices per side in L_p; null = all
-alternative_starts: 3        # Step 2's free poses towards Step 1's other minima that Step 3 also runs from; the tightest end wins; 0 = the paper
+alternative_starts: 5        # Step 2's other free poses (other Step-1 minima, other trajectories) Step 3 also runs from; 0 = the paper
+screen_iterations: 60        # with several starts, each first runs a short screen (60 + 10 settle, about a fifth of a
+screen_settle_iterations: 10 # full run); 0 = every start in full
+screen_keep: 1               # the starts whose screens end tightest (lowest L_p) then run in full; the tightest end wins
 seed: 0

@@ -153,6 +153,9 @@ class Step3Config:
     max_backtracks: int
     max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
     alternative_starts: int  # how many of Step 2's other free poses Step 3 also runs from (0: the paper)
+    screen_iterations: int  # with several starts: each first runs this many iterations (0: every start in full)
+    screen_settle_iterations: int  # and this many of the settle phase
+    screen_keep: int  # the starts whose screens end tightest that then run in full
     seed: int
 
     def __post_init__(self) -> None:
@@ -166,7 +169,9 @@ class Step3Config:
                       newton_damping=self.newton_damping, barrier_weight=self.barrier_weight,
                       barrier_edge_spacing=self.barrier_edge_spacing,
                       settle_iterations=self.settle_iterations, max_backtracks=self.max_backtracks,
-                      alternative_starts=self.alternative_starts)
+                      alternative_starts=self.alternative_starts, screen_iterations=self.screen_iterations,
+                      screen_settle_iterations=self.screen_settle_iterations)
+        _positive("step3", screen_keep=self.screen_keep)
         require(self.ipc_margin > self.barrier_h,
                 f"step3.ipc_margin ({self.ipc_margin}) must exceed step3.barrier_h ({self.barrier_h})")
         require(self.min_separation < self.barrier_h,

@@ -20,13 +20,16 @@ tightest accepted pose.
 When Step 2 also returned the tightest free timesteps towards Step 1's other minima, Step 3 runs
 from each of them too (up to ``alternative_starts``) and keeps the tightest end pose (lowest L_p):
 Steps 2 and 3 are local searches, and the start that is tightest after Step 2 need not be the
-one that ends tightest.
+one that ends tightest. With several starts each first runs a short screen (``screen_iterations``
++ ``screen_settle_iterations``, about a fifth of a full run), and only the ``screen_keep`` starts
+whose screens end tightest run in full: on the speed benchmark and on a snorkel mask the screen
+ranks first the start that ends tightest in full.
 """
 
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -265,19 +268,26 @@ def rigid_finetune(problem: CompositionProblem, start: StageStart, cfg: Step3Con
     """Run Step 3 from the start pose and from up to ``cfg.alternative_starts`` intersection-free
     ``start.alternatives``; returns the run that ends tightest (lowest L_p)."""
     set_ipc_threads(cfg.ipc_threads)
-    result = finetune_one(problem, start.required_pose("step3"), cfg, progress)
+    pose = start.required_pose("step3")
     candidates = start.alternatives[: cfg.alternative_starts]
-    if not candidates:
-        return result
     test = IntersectionTest(problem)  # Step 2's alternatives are free; anything else may not be
-    others = [p for p in candidates if not test.intersects(p)]
-    if not others:
-        return result
-    results = [result, *(finetune_one(problem, p, cfg, progress) for p in others)]
-    proximity = [float(r.metrics["final_proximity"]) for r in results]
-    chosen = int(np.argmin(proximity))
+    starts = [pose, *(p for p in candidates if not test.intersects(p))]
+    if len(starts) == 1:
+        return finetune_one(problem, pose, cfg, progress)
+    details: dict[str, list[float]] = {}
+    full = list(range(len(starts)))
+    if cfg.screen_iterations > 0 and cfg.screen_keep < len(starts):
+        screen = replace(cfg, iterations=cfg.screen_iterations, settle_iterations=cfg.screen_settle_iterations)
+        screened = [float(finetune_one(problem, p, screen).metrics["final_proximity"])
+                    for p in tqdm(starts, desc="step3 screens", disable=not progress, leave=False)]
+        full = sorted(np.argsort(screened, kind="stable")[: cfg.screen_keep].tolist())
+        details["screen_proximity"] = screened
+    results = {k: finetune_one(problem, starts[k], cfg, progress) for k in full}
+    proximity = {k: float(r.metrics["final_proximity"]) for k, r in results.items()}
+    chosen = min(proximity, key=proximity.__getitem__)
     best = results[chosen]
-    best.metrics.update(starts=len(results), chosen_start=chosen)
-    best.details["start_proximity"] = proximity
-    log.info("step3: start %d of %d ends tightest (L_p %.4g)", chosen, len(results), proximity[chosen])
+    best.metrics.update(starts=len(starts), chosen_start=chosen)
+    best.details.update(details, start_proximity=[proximity.get(k) for k in range(len(starts))])
+    log.info("step3: start %d of %d ends tightest (L_p %.4g; %d run in full)", chosen, len(starts), proximity[chosen],
+             len(full))
     return best

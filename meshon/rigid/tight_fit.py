@@ -11,8 +11,8 @@ the lowest-L_p minimum, as in the paper; the others are returned as ``alternativ
 each of them and keep the tightest intersection-free result (:mod:`meshon.rigid.trajectory`,
 :mod:`meshon.rigid.finetune`).
 
-Init's other candidates (``start.alternatives``, when the search left the file's placement) get the
-same full fit, as one batch; each new minimum joins the list, and the restarts turn the lowest.
+Init's other candidates (``start.alternatives``, when the search left the file's placement) are
+fitted like the restarts, in the same batch; each new minimum joins the list.
 """
 
 import logging
@@ -102,16 +102,6 @@ def _surface_set(problem: CompositionProblem, cfg: Step1Config) -> "SurfaceSet":
     return SurfaceSet(sample, cfg.restart_distinct)
 
 
-def _distinct(problem: CompositionProblem, cfg: Step1Config, minima: list[tuple[float, Pose]]) -> list[tuple[float, Pose]]:
-    """The minima (L_p, pose) lowest first, each kept if it lies apart from the ones kept before it."""
-    kept, out = _surface_set(problem, cfg), []
-    for value, pose in sorted(minima, key=lambda item: item[0]):
-        if kept.is_new(pose):
-            kept.add(pose)
-            out.append((value, pose))
-    return out
-
-
 class SurfaceSet:
     """Posed accessory vertex sets kept so far; tells a new minimum from one already found."""
 
@@ -141,24 +131,17 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
     distances = RigidDistances.build(problem, cfg.max_points, cfg.seed, cfg.proximity_threshold)
     best_pose, best_value, losses = descend(start.required_pose("step1"), cfg.iterations, lrs, cfg.proximity_threshold,
                                             distances, progress)
-    own = [(best_value, best_pose)]  # the minima of the start pose and of Init's other candidates
-    if start.alternatives:
-        fits = descend_many(start.alternatives, cfg.iterations, lrs, cfg.proximity_threshold, distances, progress,
-                            "step1 Init's other candidates")
-        own += [(value, pose) for pose, value, _ in fits]
-    if cfg.restart_angle <= 0 or cfg.restart_iterations <= 0:
-        if len(own) == 1:
-            return StageResult(best_pose, {"proximity": losses}, {"final_proximity": best_value})
-        minima = _distinct(problem, cfg, own)
-        return StageResult(minima[0][1], {"proximity": losses},
-                           {"final_proximity": minima[0][0], "other_minima": len(minima) - 1},
-                           details={"alternative_proximity": [v for v, _ in minima[1:]]},
-                           alternatives=[p for _, p in minima[1:]])
-    best_value, best_pose = min(own, key=lambda item: item[0])  # the restarts turn the lowest
+    restarts = cfg.restart_angle > 0 and cfg.restart_iterations > 0
+    starts = restart_poses(problem, best_pose, cfg.restart_angle) if restarts else []
+    starts += [(f"Init candidate {k}", pose) for k, pose in enumerate(start.alternatives, 1)]
+    if not starts:
+        return StageResult(best_pose, {"proximity": losses}, {"final_proximity": best_value})
 
+    # the restarts and Init's other candidates, as one batch on a subsample
     restart_distances = RigidDistances.build(problem, cfg.restart_points, cfg.seed, cfg.proximity_threshold)
-    names, starts = zip(*restart_poses(problem, best_pose, cfg.restart_angle), strict=True)
-    fitted = [d[0] for d in descend_many(starts, cfg.restart_iterations, lrs, cfg.proximity_threshold, restart_distances,
+    iterations = cfg.restart_iterations if cfg.restart_iterations > 0 else cfg.iterations
+    names, poses = zip(*starts, strict=True)
+    fitted = [d[0] for d in descend_many(poses, iterations, lrs, cfg.proximity_threshold, restart_distances,
                                          progress, "step1 restarts")]
     values = distances.proximity_values(fitted, cfg.proximity_threshold)  # on all points, as R1's
     found = [(name, float(v), pose_k) for name, v, pose_k in zip(names, values, fitted, strict=True)]
@@ -167,10 +150,6 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
     kept = _surface_set(problem, cfg)
     kept.add(best_pose)
     minima, table = [(best_value, best_pose)], []
-    for value, pose_k in sorted(own, key=lambda item: item[0]):  # Init's candidates, fitted on all points like R1
-        if pose_k is not best_pose and kept.is_new(pose_k):
-            kept.add(pose_k)
-            minima.append((value, pose_k))
     for name, value, pose_k in sorted(found, key=lambda item: item[1]):
         new = kept.is_new(pose_k)
         table.append({"start": name, "proximity": value, "new_minimum": new})
@@ -178,7 +157,8 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
             kept.add(pose_k)
             minima.append((value, pose_k))
     minima.sort(key=lambda item: item[0])  # R1: the lowest minimum, as in the paper
-    log.info("step1: L_p %.4g; %d restarts, %d other minima", minima[0][0], len(found), len(minima) - 1)
+    log.info("step1: L_p %.4g; %d restarts, %d of Init's candidates, %d other minima", minima[0][0],
+             len(found) - len(start.alternatives), len(start.alternatives), len(minima) - 1)
     return StageResult(
         minima[0][1], {"proximity": losses}, {"final_proximity": minima[0][0], "other_minima": len(minima) - 1},
         details={"restarts": table, "alternative_proximity": [v for v, _ in minima[1:]]},

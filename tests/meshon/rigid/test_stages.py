@@ -130,7 +130,7 @@ def test_step3_runs_from_every_free_start_and_keeps_the_tightest_end(torus_probl
     r1, r2 = torus_chain["step1"].pose, torus_chain["step2"].pose
     far = Pose(r2.rotation, r2.translation + np.array([0.0, 0.0, 1.5]), r2.scale)  # free, off the finger
     assert pose_metrics(torus_problem, r1)["intersecting_faces"] > 0  # Step 1's pose intersects: not a start
-    step3 = Step3Config(**{**cfg["step3"], "iterations": 60, "settle_iterations": 10})
+    step3 = Step3Config(**{**cfg["step3"], "iterations": 60, "settle_iterations": 10, "screen_iterations": 0})
     alone = rigid_finetune(torus_problem, StageStart(r2), step3)
     best = rigid_finetune(torus_problem, StageStart(far, (r1, r2)), step3)
     assert best.metrics["starts"] == 2 and best.metrics["chosen_start"] == 1
@@ -138,6 +138,14 @@ def test_step3_runs_from_every_free_start_and_keeps_the_tightest_end(torus_probl
     assert np.isclose(best.metrics["final_proximity"], alone.metrics["final_proximity"], rtol=1e-6)
     assert best.details["start_proximity"][0] > best.metrics["final_proximity"]
     assert pose_metrics(torus_problem, best.pose)["intersection_free"]
+    # screened: each start runs 10 + 2 iterations, only the tightest screen's start runs in full, with the same end
+    screened = rigid_finetune(torus_problem, StageStart(far, (r1, r2)), Step3Config(**{
+        **cfg["step3"], "iterations": 60, "settle_iterations": 10, "screen_iterations": 10,
+        "screen_settle_iterations": 2, "screen_keep": 1}))
+    assert len(screened.details["screen_proximity"]) == 2 and screened.details["start_proximity"][0] is None
+    assert screened.details["screen_proximity"][1] < screened.details["screen_proximity"][0]
+    assert screened.metrics["chosen_start"] == 1
+    assert np.allclose(screened.pose.matrix(), best.pose.matrix())
 
 
 def test_descents_in_one_batch_follow_their_own_paths(torus_problem):
