@@ -2,8 +2,8 @@
 
 A :class:`StageSpec` names a stage (its record name), its function and config class (as
 ``"module:name"``, imported on first use so that a fully cached run never imports torch), and
-the stage whose other candidates it follows (Step 2 follows Step 1's other minima, Step 3 Step
-2's other free poses). :func:`next_start` is the hand-off used everywhere: by :func:`run_pipeline`
+the stage whose other candidates it follows (Step 1 follows Init's other search candidates, Step 2
+Step 1's other minima, Step 3 Step 2's other free poses). :func:`next_start` is the hand-off used everywhere: by :func:`run_pipeline`
 (scripts, benchmarks) and by the cached Prefect tasks of ``tasks/``. A stage gets the upstream's
 alternatives only when it really follows that stage, so a leave-one-out ablation (Step 3 right
 after Step 1) keeps its meaning.

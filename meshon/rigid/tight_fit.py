@@ -11,8 +11,8 @@ the lowest-L_p minimum, as in the paper; the others are returned as ``alternativ
 each of them and keep the tightest intersection-free result (:mod:`meshon.rigid.trajectory`,
 :mod:`meshon.rigid.finetune`).
 
-Init's other candidates (``start.alternatives``, when the search left the file's placement) are
-fitted like the restarts, in the same batch; each new minimum joins the list.
+Init's other candidates (``start.alternatives``, when the search left the file's placement) get
+as many iterations as R1, on the restarts' subsample, in one batch; each new minimum joins the list.
 """
 
 import logging
@@ -132,19 +132,24 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
     best_pose, best_value, losses = descend(start.required_pose("step1"), cfg.iterations, lrs, cfg.proximity_threshold,
                                             distances, progress)
     restarts = cfg.restart_angle > 0 and cfg.restart_iterations > 0
-    starts = restart_poses(problem, best_pose, cfg.restart_angle) if restarts else []
-    starts += [(f"Init candidate {k}", pose) for k, pose in enumerate(start.alternatives, 1)]
-    if not starts:
+    if not restarts and not start.alternatives:
         return StageResult(best_pose, {"proximity": losses}, {"final_proximity": best_value})
 
-    # the restarts and Init's other candidates, as one batch on a subsample
+    # on a subsample: the restarts, a short refit each, and Init's other candidates, which start as far as R1's
+    # start did and get as many iterations; each batch shares its BVH queries
     restart_distances = RigidDistances.build(problem, cfg.restart_points, cfg.seed, cfg.proximity_threshold)
-    iterations = cfg.restart_iterations if cfg.restart_iterations > 0 else cfg.iterations
-    names, poses = zip(*starts, strict=True)
-    fitted = [d[0] for d in descend_many(poses, iterations, lrs, cfg.proximity_threshold, restart_distances,
-                                         progress, "step1 restarts")]
-    values = distances.proximity_values(fitted, cfg.proximity_threshold)  # on all points, as R1's
-    found = [(name, float(v), pose_k) for name, v, pose_k in zip(names, values, fitted, strict=True)]
+    batches = [(restart_poses(problem, best_pose, cfg.restart_angle) if restarts else [], cfg.restart_iterations,
+                "step1 restarts"),
+               ([(f"Init candidate {k}", pose) for k, pose in enumerate(start.alternatives, 1)], cfg.iterations,
+                "step1 Init's other candidates")]
+    found = []
+    for starts, iterations, desc in batches:
+        if starts:
+            names, poses = zip(*starts, strict=True)
+            fitted = [d[0] for d in descend_many(poses, iterations, lrs, cfg.proximity_threshold, restart_distances,
+                                                 progress, desc)]
+            values = distances.proximity_values(fitted, cfg.proximity_threshold)  # on all points, as R1's
+            found += [(name, float(v), pose_k) for name, v, pose_k in zip(names, values, fitted, strict=True)]
     # R1's basin keeps R1 (fitted on all points; a restart fits a subsample); then each restart, lowest
     # L_p first, is a new minimum if it lies farther than restart_distinct from every one kept
     kept = _surface_set(problem, cfg)
