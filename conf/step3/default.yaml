@@ -41,5 +41,6 @@ max_points: null             # vertices per side in L_p; null = all
 alternative_starts: 5        # Step 2's other free poses (other Step-1 minima, other trajectories) Step 3 also runs from; 0 = the paper
 screen_iterations: 60        # with several starts, each first runs a short screen (60 + 10 settle, about a fifth of a
 screen_settle_iterations: 10 # full run); 0 = every start in full
-screen_keep: 1               # the starts whose screens end tightest (lowest L_p) then run in full; the tightest end wins
+screen_keep: 2               # the starts whose screens end tightest (lowest L_p) then run in full; the tightest end wins
+                             # (a slow slide can rank a start low in its screen and end tightest: 2, not 1)
 seed: 0
