@@ -22,8 +22,8 @@ from each of them too (up to ``alternative_starts``) and keeps the tightest end 
 Steps 2 and 3 are local searches, and the start that is tightest after Step 2 need not be the
 one that ends tightest. With several starts each first runs a short screen (``screen_iterations``
 + ``screen_settle_iterations``, about a fifth of a full run), and only the ``screen_keep`` starts
-whose screens end tightest run in full: on the speed benchmark and on a snorkel mask the screen
-ranks first the start that ends tightest in full.
+whose screens end tightest run in full. A screen is a guide, not a guarantee: a start that
+slides slowly can rank low in it and still end tightest (seen on a snorkel mask), hence two.
 """
 
 import logging

@@ -137,9 +137,7 @@ def _followed(problem: CompositionProblem, cfg: InitConfig, candidates: list[tup
     the chosen one's and from each other's."""
     if cfg.follow_candidates <= 0:
         return []
-    rng = np.random.default_rng(cfg.seed)
-    local = problem.accessory_vertices
-    kept = SurfaceSet(local[rng.permutation(len(local))[: cfg.search_points]], cfg.candidate_distinct)
+    kept = SurfaceSet.sampled(problem, cfg.search_points, cfg.seed, cfg.candidate_distinct)
     kept.add(fits[chosen][0])
     followed: list[int] = []
     for k in np.argsort(scores, kind="stable"):

@@ -95,19 +95,18 @@ def restart_poses(problem: CompositionProblem, pose: Pose, angle: float) -> list
     return starts
 
 
-def _surface_set(problem: CompositionProblem, cfg: Step1Config) -> "SurfaceSet":
-    """An empty :class:`SurfaceSet` over ``restart_points`` accessory vertices, tolerance ``restart_distinct``."""
-    rng = np.random.default_rng(cfg.seed)
-    sample = problem.accessory_vertices[rng.permutation(len(problem.accessory_vertices))[: cfg.restart_points]]
-    return SurfaceSet(sample, cfg.restart_distinct)
-
-
 class SurfaceSet:
     """Posed accessory vertex sets kept so far; tells a new minimum from one already found."""
 
     def __init__(self, local: np.ndarray, tolerance: float) -> None:
         self.local, self.tolerance = local, tolerance  # (N, 3) local vertices, fraction of the posed diagonal
         self.trees: list[cKDTree] = []
+
+    @classmethod
+    def sampled(cls, problem: CompositionProblem, points: int | None, seed: int, tolerance: float) -> "SurfaceSet":
+        """An empty set over ``points`` accessory vertices drawn with ``seed`` (None: all)."""
+        local = problem.accessory_vertices  # (Va, 3)
+        return cls(local[np.random.default_rng(seed).permutation(len(local))[:points]], tolerance)
 
     def add(self, pose: Pose) -> None:
         self.trees.append(cKDTree(pose.apply(self.local)))
@@ -152,7 +151,7 @@ def tight_fit(problem: CompositionProblem, start: StageStart, cfg: Step1Config, 
             found += [(name, float(v), pose_k) for name, v, pose_k in zip(names, values, fitted, strict=True)]
     # R1's basin keeps R1 (fitted on all points; a restart fits a subsample); then each restart, lowest
     # L_p first, is a new minimum if it lies farther than restart_distinct from every one kept
-    kept = _surface_set(problem, cfg)
+    kept = SurfaceSet.sampled(problem, cfg.restart_points, cfg.seed, cfg.restart_distinct)
     kept.add(best_pose)
     minima, table = [(best_value, best_pose)], []
     for name, value, pose_k in sorted(found, key=lambda item: item[1]):

@@ -17,9 +17,9 @@ trajectories towards every Step-1 minimum.
 
 The tightest free timestep is a poor guide to where Step 3 ends when R1 sinks deep into the base
 (a snorkel mask whose R1 swallows part of the head: Step 3 from the tightest free timestep ends off
-the face, from the third tightest on another trajectory on it). So each target also hands on its
-next tightest free timesteps on other trajectories that lie apart (up to ``free_per_target`` in
-all); Step 3 runs from the alternatives, each target's tightest first, and keeps the tightest end.
+the face, from free timesteps on other trajectories on it). So each target also hands on its next
+tightest free timesteps on other trajectories that lie apart (up to ``free_per_target`` in all);
+the alternatives are the other targets' tightest, then these, and Step 3 keeps the tightest end.
 """
 
 import logging
@@ -164,9 +164,7 @@ def _other_free(problem: CompositionProblem, timesteps: list[tuple[int, int, Pos
     ascending), one per trajectory, each apart from the ones kept, up to ``free_per_target - 1``, with their L_p."""
     if cfg.free_per_target <= 1:
         return []
-    rng = np.random.default_rng(cfg.seed)
-    local = problem.accessory_vertices
-    kept = SurfaceSet(local[rng.permutation(len(local))[: cfg.screen_points]], cfg.free_distinct)
+    kept = SurfaceSet.sampled(problem, cfg.screen_points, cfg.seed, cfg.free_distinct)
     kept.add(chosen[1])
     used, others = {chosen[0]}, []
     for rank in range(first, len(order)):
