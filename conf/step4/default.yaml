@@ -34,7 +34,8 @@ contact_h: 1.0e-3            # a near-contact barrier: the same log barrier with
                              # is the paper's), but contacts settle where steps can slide along them instead of crawling toward
                              # min_separation, each step cut short by CCD (1000 iterations, 4-8 minutes, for the felt hat straight
                              # from Step 2); its stiffness starts at barrier_weight (barrier_h / contact_h)^2 (the main barrier's
-                             # near-contact strength); 0 = none
+                             # near-contact strength); 0 = none. Its reach is at most the start's closest contact (above the
+                             # offset): it never pushes the start (a stiff ring Step 3 left closer crawled away for 1550 iterations)
 contact_max_stiffness: 1.0e+4  # ... and doubles up to this times its start
 elastic_weight: 3.0e-4       # lambda_e on the neo-Hookean energy (area-weighted, region units^2) and the bending energy
 thickness: 0.02              # shell thickness t of the bending energy E t^2/(24(1-nu^2)) sum (dtheta)^2 3|e|^2/A, region units; 0 = membrane only (not in the paper: without it soft shells crumple)

@@ -50,7 +50,8 @@ Contacts: the base barrier is offset by ``min_separation`` (ipctk's dmin: infini
 ``contact_h``, on the same pairs) is stiffened as IPC stiffens its barrier (doubled after a step
 while the closest pair is within ``contact_h`` and closing). Beyond ``contact_h`` it is 0, so the fit
 is the paper's; but contacts settle where steps can slide along them instead of crawling toward the
-CCD's bound, every step cut short (the main barrier alone lets them close to ~1e-6 region units).
+CCD's bound, every step cut short (the main barrier alone lets them close to ~1e-6 region units). Its
+reach is at most the start's closest contact (above the offset), so it never pushes the start itself.
 The settle phase then weakens both barriers alike, so that contacts close in as before.
 
 Convergence: the loss falls by less than ``convergence_tol`` (relative) over
@@ -160,9 +161,12 @@ class ElasticObjective:
         # starts closer): its contacts then settle farther apart than that, and steps are not cut to a crawl
         start = self.barrier.min_distance(rest.vertices, DeformedAccessory(rest.vertices, rest.faces, self.bvh))
         self.barrier.offset_by(min(cfg.min_separation, 0.5 * start))
-        self.near = NearContact(self.barrier, cfg.contact_h) if cfg.contact_h > 0 else None
+        # the near-contact barrier reaches no farther than the start's closest contact: it never pushes the start
+        # (a stiff accessory Step 3 left pressed closer than contact_h would crawl away from it for all its iterations)
+        self.contact_h = min(cfg.contact_h, start - self.barrier.dmin)
+        self.near = NearContact(self.barrier, self.contact_h) if self.contact_h > 0 else None
         # its stiffness starts where its near-contact force equals the main barrier's (both ~ kappa h^2 / d)
-        self.contact_start = cfg.barrier_weight * (cfg.barrier_h / cfg.contact_h) ** 2 if cfg.contact_h > 0 else 0.0
+        self.contact_start = cfg.barrier_weight * (cfg.barrier_h / self.contact_h) ** 2 if self.near else 0.0
         self.contact_stiffness = self.contact_start
         self.self_contact = (SelfContact(rest.vertices, rest.faces, rest.edges, cfg.barrier_h, cfg.min_separation,
                                          OWN_CROSSING_RINGS, cfg.ccd_tolerance, area_weighted=True,
@@ -369,7 +373,7 @@ class ElasticRun:
         if objective.near is None:
             return
         contact = self.closest_contact()
-        stiffness = adapted_stiffness(objective.contact_stiffness, self.contact, contact, cfg.contact_h,
+        stiffness = adapted_stiffness(objective.contact_stiffness, self.contact, contact, objective.contact_h,
                                       cfg.contact_max_stiffness * objective.contact_start)
         if stiffness != objective.contact_stiffness:
             objective.contact_stiffness = stiffness
@@ -557,6 +561,7 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
         "final_barrier_stiffness": run.objective.stiffness,
         "final_contact_stiffness": run.objective.contact_stiffness,
         "barrier_offset": run.objective.barrier.dmin,
+        "contact_h": run.objective.contact_h if run.objective.near else 0.0,  # the near-contact barrier's reach
         "young": material.young,
         "poisson": material.poisson,
         "material_source": material.source,

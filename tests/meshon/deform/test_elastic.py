@@ -206,3 +206,26 @@ def test_a_start_closer_than_min_separation_offsets_the_barrier_by_half_its_gap(
     assert np.isfinite(result.history["loss"]).all() and result.metrics["iterations"] > 0
     assert float(np.min(result.vertices[:, 2]) - problem.base_vertices[:, 2].max()) >= 0.5 * gap
     assert pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())["intersection_free"]
+
+
+def test_the_near_contact_barrier_reaches_no_farther_than_the_starts_closest_contact(cfg):
+    """A stiff accessory that Step 3 left closer to the base than contact_h: the near-contact barrier reaches only
+    as far as the start's closest contact, so it does not push the start away (it did, stiffening at every step:
+    a gold ring on a finger ran its 1550 iterations to end looser than it began, and returned its start)."""
+    from tests.meshon.contact.test_ipc_barrier import _tip_over_a_face
+
+    problem, _ = _tip_over_a_face(2e-3)
+    problem = replace(problem, accessory_material="metal")
+    pose = problem.frames.matrix_to_pose(np.eye(4))
+    rest = pose.apply(problem.accessory_vertices)
+    gap = float(np.min(rest[:, 2]) - problem.base_vertices[:, 2].max())  # the tip over the flat sheet, region units
+    assert cfg["step4"]["min_separation"] < gap < cfg["step4"]["contact_h"]
+    result = elastic_deform(problem, StageStart(pose), Step4Config(**{**cfg["step4"], "iterations": 100,
+                                                                       "settle_iterations": 0}))
+    assert result.metrics["barrier_offset"] == cfg["step4"]["min_separation"]
+    assert result.metrics["contact_h"] == pytest.approx(gap - cfg["step4"]["min_separation"], rel=1e-6)
+    assert result.history["contact"][0] == 0.0  # the start feels none of it
+    assert result.metrics["converged"] and result.metrics["iterations"] < 100
+    end_gap = float(np.min(result.vertices[:, 2]) - problem.base_vertices[:, 2].max())
+    assert end_gap < 1.01 * gap  # not pushed off (before: to 3.4 times its gap in 100 iterations, still going)
+    assert pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())["intersection_free"]
