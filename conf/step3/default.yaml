@@ -39,8 +39,9 @@ ipc_threads: 1               # ipctk threads: 1 = the same inputs give the same 
 max_backtracks: 8            # step halvings before a step is skipped
 max_points: null             # vertices per side in L_p; null = all
 alternative_starts: 5        # Step 2's other free poses (other Step-1 minima, other trajectories) Step 3 also runs from; 0 = the paper
-screen_iterations: 60        # with several starts, each first runs a short screen (60 + 10 settle, about a fifth of a
-screen_settle_iterations: 10 # full run); 0 = every start in full
-screen_keep: 2               # the starts whose screens end tightest (lowest L_p) then run in full; the tightest end wins
-                             # (a slow slide can rank a start low in its screen and end tightest: 2, not 1)
+screen_iterations: 0         # 0: every start runs in full (Adam's early progress does not predict its end: a snorkel mask's
+                             # start ranked 5th of 6 after 60 + 10 iterations ends tightest, on the face; the others off it)
+                             # | > 0: each start first runs this many iterations (+ screen_settle_iterations of settle),
+screen_settle_iterations: 10 # and only the screen_keep starts whose screens end tightest (lowest L_p) then run in full
+screen_keep: 2               # (cheaper where Step 2 hands on many starts; 60 / 10 / 2 was the default before 2026-12-24)
 seed: 0

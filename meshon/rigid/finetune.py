@@ -20,10 +20,11 @@ tightest accepted pose.
 When Step 2 also returned the tightest free timesteps towards Step 1's other minima, Step 3 runs
 from each of them too (up to ``alternative_starts``) and keeps the tightest end pose (lowest L_p):
 Steps 2 and 3 are local searches, and the start that is tightest after Step 2 need not be the
-one that ends tightest. With several starts each first runs a short screen (``screen_iterations``
-+ ``screen_settle_iterations``, about a fifth of a full run), and only the ``screen_keep`` starts
-whose screens end tightest run in full. A screen is a guide, not a guarantee: a start that
-slides slowly can rank low in it and still end tightest (seen on a snorkel mask), hence two.
+one that ends tightest. By default every start runs in full; with ``screen_iterations`` > 0 each
+first runs a short screen (``screen_iterations`` + ``screen_settle_iterations``) and only the
+``screen_keep`` starts whose screens end tightest run in full. A screen is a guide, not a
+guarantee: a start that slides slowly can rank low in it and still end tightest (a snorkel mask's
+ranked fifth of six and ended on the face, the two run in full beside it), hence not the default.
 """
 
 import logging
