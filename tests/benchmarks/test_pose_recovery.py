@@ -35,3 +35,19 @@ def test_a_snorkel_mask_that_arrives_turned_and_far_away_ends_on_the_face(cfg, t
     row = recover(case, moved, cfg)
     assert row["perturbed_rms"] > 1.5 and row["intersection_free"], row
     assert row["near_on_region"] > 0.7 and row["region_gap_median_pct"] < 6.0, row
+
+
+@pytest.mark.slow
+def test_the_snorkel_masks_best_step3_start_is_run_even_when_it_starts_slowly(cfg, tmp_path):
+    # the benchmark's --arbitrary seed-1 trial 2 of the snorkel mask (its 12th perturbation: three examples' three
+    # trials come first): of Step 3's six starts the one that ends tightest (L_p 9.0, on the face) was fifth of six
+    # after a 60 + 10 screen, and the two screened in full ended on the side of the head (39% of the near vertices
+    # over the region, gap 6.9%)
+    meshes = EXAMPLES.parent / "meshes"
+    case = pair_example(meshes / "base_head_hubs.obj", meshes / "acc_mask_snorkel_hubs.obj", 0.05, tmp_path / "pair")
+    acc = load_example(case).accessory
+    rng = np.random.default_rng(1)
+    moved = [perturbation(rng, acc.vertices.mean(axis=0), acc.bbox_diagonal, True, 2.0) for _ in range(12)][-1]
+    row = recover(case, moved, cfg)
+    assert row["perturbed_rms"] > 1.5 and row["intersection_free"], row
+    assert row["near_on_region"] > 0.6 and row["region_gap_median_pct"] < 9.0, row
