@@ -35,6 +35,7 @@ from meshon.rigid.objective import RigidDistances
 from meshon.rigid.tight_fit import SurfaceSet, descend_many
 
 log = logging.getLogger(__name__)
+INPUT_PLACEMENT = "input placement"  # the candidate that keeps the file's placement
 
 
 def heuristic_pose(rotation: np.ndarray, cfg: InitConfig, rng: np.random.Generator) -> Pose:
@@ -94,7 +95,7 @@ def initialize(problem: CompositionProblem, start: StageStart, cfg: InitConfig, 
     candidates: list[tuple[str, Pose, bool]] = []  # (name, pose, preferred)
     placed = _input_placement(problem) if cfg.include_input_placement else None
     if placed is not None:
-        candidates.append(("input placement", placed, True))
+        candidates.append((INPUT_PLACEMENT, placed, True))
     rotations = cube_rotations()
     candidates.append(("input orientation", heuristic_pose(rotations[0], cfg, rng), True))
     if cfg.orientation == "search":
@@ -122,7 +123,7 @@ def initialize(problem: CompositionProblem, start: StageStart, cfg: InitConfig, 
     if scores_arr[best_any] < (1.0 - cfg.keep_input_margin) * scores_arr[best_preferred]:
         chosen = best_any
     name = candidates[chosen][0]
-    followed = _followed(problem, cfg, candidates, fits, scores_arr, chosen) if name != "input placement" else []
+    followed = _followed(problem, cfg, candidates, fits, scores_arr, chosen) if name != INPUT_PLACEMENT else []
     log.info("init: chose %s (score %.4g; best preferred %.4g), %d others followed", name, scores_arr[chosen],
              scores_arr[best_preferred], len(followed))
     table = [{"name": n, "score": float(s), "followed": k in followed}
