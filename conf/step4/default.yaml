@@ -52,6 +52,9 @@ self_contact: true           # the accessory's own pairs in the barrier and the 
                              # (an input that already crosses itself keeps those crossings: 2 rings around each are left out)
 self_ccd: additive           # narrow phase of the own pairs' CCD: additive (ipctk's Additive CCD, stops at 0.9 of a contact; ~5x faster on a
                              # shell's near-parallel neighbours) | tight_inclusion (ccd_tolerance; the base's CCD always uses it)
+self_clearance: 1.0          # own contact sets reach this many self-contact h beyond the barrier's reach: at the shapes near
+                             # one (within half the spare distance, up to a rigid motion) no own pair can be within reach, so
+                             # the barrier, the CCD and the crossing test need no broad phase (0: every evaluation builds its own)
 area_floor: 1.0e-12          # faces below this fraction of the mean area are zero-area: weight 0 in the Poisson solve, regularized in E_NH (no NaN)
 min_young: 1000.0            # E is clamped at this (paper: E >= 1000)
 default_material: plastic    # used when example.yaml gives no material

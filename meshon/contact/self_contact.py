@@ -16,6 +16,17 @@ offset by the kept separation (ipctk's dmin, as the base's in :mod:`meshon.conta
 by half the closest rest distance where parts touch numerically at rest): it grows without bound
 as a pair closes to it and vanishes ``h`` beyond it, so its contacts settle where the CCD lets
 steps go.
+
+Most evaluations need no broad phase: a contact set built with ``clearance`` more reach than the
+barrier's is a *clearance* (:class:`Clearance`), a lower bound on every own pair's distance at that
+shape. Pair distances do not change under rigid motion, and a pair's changes by at most twice the
+largest vertex displacement, so at any shape whose vertices lie within m of the clearance's shape
+(after the best rigid fit) every pair is at least bound - 2 m apart: the barrier is 0 while that
+exceeds its reach, a motion needs no CCD while it exceeds the kept separation, and a shape cannot
+cross itself while it stays positive (a crossing begins with a vertex-face or edge-edge contact,
+and none can happen on the straight path from the clearance's crossing-free shape). A soft band
+whose own pairs never come within reach (its closest ones are neighbours in the surface) builds a
+new clearance every few steps instead of three ipctk broad phases per step.
 """
 
 from typing import Any
@@ -32,13 +43,42 @@ from meshon.geometry.self_intersection import crossing_zones, self_crossings
 REST_GAP_FLOOR = 1e-9  # region units: pairs closer at rest than this (numerically touching) set no scale
 
 
+class Clearance:
+    """A shape x (V, 3) at which every own pair was at least ``bound`` apart, with that shape's contact set."""
+
+    def __init__(self, x: np.ndarray, bound: float, vertices: np.ndarray, collisions: Any, crossing_free: bool) -> None:
+        self.x, self.bound, self.vertices, self.collisions = x, bound, vertices, collisions
+        self.crossing_free = crossing_free  # the exact crossing test passed at x
+        self.centroid = x.mean(axis=0)  # (3,)
+        self.centered = x - self.centroid  # (V, 3)
+
+    def drift(self, *shapes: np.ndarray) -> float:
+        """Largest distance of a vertex of any of ``shapes`` (each (V, 3)) from its place in this shape, moved by the
+        rigid motion that fits it best onto the first (Kabsch): straight paths between them drift no farther."""
+        target = shapes[0] - shapes[0].mean(axis=0)
+        u, _, vt = np.linalg.svd(self.centered.T @ target)  # (3, 3)
+        d = np.sign(np.linalg.det(u @ vt)) or 1.0
+        rotation = u @ np.diag([1.0, 1.0, d]) @ vt  # row vectors: x_ref R
+        moved = self.centered @ rotation + shapes[0].mean(axis=0)  # (V, 3) this shape, rigidly on the first
+        return max(float(np.sqrt(np.square(shape - moved).sum(axis=1).max())) for shape in shapes)
+
+    def lower_bound(self, *shapes: np.ndarray) -> float:
+        """A lower bound on every own pair's distance at each of ``shapes`` and on the straight paths between them."""
+        return self.bound - 2.0 * self.drift(*shapes)
+
+
 class SelfContact:
     """Barrier (a :class:`~meshon.contact.potential.ContactPotential`) and path check of the accessory's own pairs."""
 
     bounds_every_pair = True  # min_distance bounds every pair of its own that may meet
 
     def __init__(self, rest: np.ndarray, faces: np.ndarray, edges: np.ndarray, h: float, min_distance: float,
-                 rings: int, ccd_tolerance: float, area_weighted: bool = False, ccd_method: str = "tight_inclusion") -> None:
+                 rings: int, ccd_tolerance: float, area_weighted: bool = False, ccd_method: str = "tight_inclusion",
+                 clearance: float = 0.0) -> None:
+        """``clearance``: how much farther than the barrier's reach a contact set reaches, in units of the barrier's h
+        (0: just as far), so that it bounds the own pairs' distances for the shapes near it (module docstring)."""
+        if clearance < 0:
+            raise ValueError(f"the self-contact clearance must be >= 0, got {clearance}")
         n = len(rest)
         self.area_weighted = area_weighted
         self.narrow_phase = narrow_phase(ccd_tolerance, ccd_method)  # of the own pairs' CCD
@@ -51,7 +91,6 @@ class SelfContact:
         self.mesh = ipctk.CollisionMesh(np.asarray(rest, np.float64), np.ascontiguousarray(edges, dtype=np.int32),
                                         self.faces)
         self.mesh.can_collide = ipctk.make_vertex_patches_filter(patches)
-        self._last: tuple[np.ndarray, float, float, np.ndarray, Any] | None = None  # (x, dhat, dmin, vertices, collisions)
         closest = self._smallest_distance(rest, h, 0.0)  # h: no pair closer than h at rest
         rest_gap = max(closest, REST_GAP_FLOOR)
         self.rest_gap = rest_gap
@@ -61,32 +100,56 @@ class SelfContact:
         # touching parts, a hinge's): no pair may start inside the offset, where the barrier is undefined
         self.offset = min(self.kept_distance, 0.5 * closest)
         self.potential = ipctk.BarrierPotential(self.h, 1.0 / (2.0 * self.h * self.h))
+        self.clearance = clearance * self.h  # region units
+        self._clearance: Clearance | None = None  # the last contact set built, and the bound it gives near it
+        self._free: np.ndarray | None = None  # the last shape the exact crossing test passed
+        self._empty = ipctk.NormalCollisions()
 
-    def _collisions(self, x: np.ndarray, dhat: float, dmin: float) -> tuple[np.ndarray, Any]:
-        last = self._last
-        if last is not None and last[1:3] == (dhat, dmin) and np.array_equal(last[0], x):
-            return last[3], last[4]  # the shape the line search just evaluated (the next step starts there)
+    def _barrier_set(self, x: np.ndarray) -> tuple[np.ndarray, Any]:
+        """The barrier's pairs at x (a superset: within offset + h + clearance; the barrier is 0 beyond offset + h),
+        offset by ``offset``; an empty set when the clearance proves that no pair is within offset + h."""
+        clearance = self._clearance
+        if clearance is not None and np.array_equal(clearance.x, x):
+            return clearance.vertices, clearance.collisions
+        if clearance is not None and clearance.lower_bound(x) >= self.offset + self.h:
+            return np.asfortranarray(x, dtype=np.float64), self._empty
+        clearance = self._build_clearance(x)
+        return clearance.vertices, clearance.collisions
+
+    def _build_clearance(self, x: np.ndarray) -> Clearance:
+        """The contact set at x within offset + h + clearance, and the bound on every pair's distance it gives.
+
+        While in contact (the last set held pairs within the barrier's reach) it reaches no farther than the
+        barrier: a bound beyond that would not spare the next build."""
+        last = self._clearance
+        extra = self.clearance if last is None or last.bound >= self.offset + self.h else 0.0
         vertices = np.asfortranarray(x, dtype=np.float64)
         collisions = ipctk.NormalCollisions()
         collisions.use_area_weighting = self.area_weighted
-        collisions.build(self.mesh, vertices, dhat, dmin)
-        self._last = (np.array(x, copy=True), dhat, dmin, vertices, collisions)
-        return vertices, collisions
-
-    def _barrier_set(self, x: np.ndarray) -> tuple[np.ndarray, Any]:
-        """The barrier's pairs at x: within offset + h, the barrier offset by ``offset``."""
-        return self._collisions(x, self.h, self.offset)
+        collisions.build(self.mesh, vertices, self.h + extra, self.offset)
+        bound = self.offset + self.h + extra  # no pair within it is missing from the set
+        if len(collisions):
+            bound = min(bound, float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices))))
+        free = self._free is not None and np.array_equal(self._free, x)
+        self._clearance = Clearance(np.array(x, copy=True), bound, vertices, collisions, free)
+        return self._clearance
 
     def _smallest_distance(self, x: np.ndarray, dhat: float, dmin: float) -> float:
-        """Smallest pair distance if below ``dmin + dhat``, else ``dhat``."""
-        vertices, collisions = self._collisions(x, dhat, dmin)
+        """Smallest pair distance at x (V, 3) if below ``dmin + dhat``, else ``dhat``."""
+        vertices = np.asfortranarray(x, dtype=np.float64)
+        collisions = ipctk.NormalCollisions()
+        collisions.build(self.mesh, vertices, dhat, dmin)
         if len(collisions) == 0:
             return dhat
         return float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices)))
 
     def min_distance_at(self, x: np.ndarray) -> float:
-        """Smallest distance between two of the accessory's own primitives at x (V, 3), if below h (else h)."""
-        return self._smallest_distance(x, self.h, self.offset)
+        """Smallest distance between two of the accessory's own primitives at x (V, 3), if below offset + h (else h)."""
+        vertices, collisions = self._barrier_set(x)
+        if len(collisions) == 0:
+            return self.h
+        closest = float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices)))
+        return closest if closest < self.offset + self.h else self.h
 
     def value_and_gradient(self, x: np.ndarray, surface: Any = None) -> tuple[float, np.ndarray]:
         vertices, collisions = self._barrier_set(x)
@@ -116,6 +179,9 @@ class SelfContact:
         separation = self.min_distance_at(start)
         if separation < required:  # a start already closer (after a clamp) may move away, not closer
             required = 0.5 * separation
+        clearance = self._clearance
+        if clearance is not None and clearance.lower_bound(start, end) > required:  # near a clearance: no pair closes
+            return 1.0
         if motion_is_free(start, end, separation, required, movers=2):  # too short to close any pair
             return 1.0
         return float(ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, min_distance=required,
@@ -125,5 +191,17 @@ class SelfContact:
         return self.stepsize(start, end) >= 1.0
 
     def intersects(self, x: np.ndarray) -> bool:
-        """Whether the accessory at x crosses itself outside its own input crossings (exact)."""
-        return bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))
+        """Whether the accessory at x crosses itself outside its own input crossings (exact).
+
+        Near a crossing-free clearance no crossing can have begun; an input with crossings of its own always
+        takes the exact test (its zones' borders filter pairs by vertex, which the argument does not cover)."""
+        clearance = self._clearance
+        if (self.excluded_vertices == 0 and clearance is not None and clearance.crossing_free
+                and clearance.lower_bound(x) > 0.0):
+            return False
+        crosses = bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))
+        if not crosses:
+            self._free = np.array(x, copy=True)
+            if clearance is not None and np.array_equal(clearance.x, x):
+                clearance.crossing_free = True
+        return crosses

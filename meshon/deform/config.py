@@ -58,6 +58,7 @@ class Step4Config:
     max_backtracks: int
     self_contact: bool  # the accessory's own non-adjacent pairs in the barrier and the CCD (welded mesh)
     self_ccd: Literal["additive", "tight_inclusion"]  # narrow phase of the own pairs' CCD (the base's: Tight-Inclusion)
+    self_clearance: float  # own contact sets reach this many self-contact h beyond the barrier: the bound spares builds
     area_floor: float  # faces below this fraction of the mean area are zero-area: no weight in the solve, a tiny rest shape in E_NH
     min_young: float  # E is clamped at this (paper: 1000)
     default_material: str  # when example.yaml gives no material
@@ -71,7 +72,7 @@ class Step4Config:
             require(getattr(self, name) > 0, f"step4.{name} must be positive, got {getattr(self, name)}")
         require(0 < self.settle_stiffness <= 1, f"step4.settle_stiffness must lie in (0, 1], got {self.settle_stiffness}")
         for name in ("iterations", "settle_iterations", "proximity_weight", "barrier_weight", "elastic_weight", "thickness",
-                     "max_backtracks", "area_floor", "newton_damping", "newton_max_vertices"):
+                     "max_backtracks", "area_floor", "newton_damping", "newton_max_vertices", "self_clearance"):
             require(getattr(self, name) >= 0, f"step4.{name} must be >= 0, got {getattr(self, name)}")
         require(self.rebuild_every >= 1, f"step4.rebuild_every must be at least 1, got {self.rebuild_every}")
         require(self.convergence_window >= 1 and self.memory >= 1,

@@ -170,7 +170,7 @@ class ElasticObjective:
         self.contact_stiffness = self.contact_start
         self.self_contact = (SelfContact(rest.vertices, rest.faces, rest.edges, cfg.barrier_h, cfg.min_separation,
                                          OWN_CROSSING_RINGS, cfg.ccd_tolerance, area_weighted=True,
-                                         ccd_method=cfg.self_ccd)
+                                         ccd_method=cfg.self_ccd, clearance=cfg.self_clearance)
                              if cfg.self_contact else None)
         self.pairs: tuple[torch.Tensor, torch.Tensor] = self.track(rest.vertices)
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 import trimesh
 
-from meshon.contact.self_contact import SelfContact
+from meshon.contact.self_contact import Clearance, SelfContact
 from meshon.geometry.self_intersection import WeldedMesh
 from tests.conftest import compose_config, sheet
 
@@ -87,3 +87,53 @@ def test_parts_touching_at_rest_keep_a_finite_barrier_offset_below_their_gap():
     value, gradient = contact.value_and_gradient(mesh.vertices)
     assert np.isfinite(value) and np.isfinite(gradient).all()
     assert contact.min_distance_at(mesh.vertices) == pytest.approx(1e-12, rel=1e-3)
+
+
+def test_a_clearance_spares_broad_phases_and_changes_no_value_gradient_step_bound_or_crossing_test():
+    """Shapes along a closing, turning fold: the clearance (contact sets that reach farther, and the bound they give
+    near them) must answer exactly as building every set anew, with fewer builds."""
+    mesh = _two_layers(0.08)
+    plain = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.03, min_distance=1e-4, rings=2, ccd_tolerance=CCD_TOLERANCE)
+    cleared = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.03, min_distance=1e-4, rings=2,
+                          ccd_tolerance=CCD_TOLERANCE, clearance=1.0)
+    builds = {"plain": 0, "cleared": 0}
+    for name, contact in (("plain", plain), ("cleared", cleared)):
+        original = contact._build_clearance
+
+        def counted(x, original=original, name=name):
+            builds[name] += 1
+            return original(x)
+
+        contact._build_clearance = counted
+    top = mesh.vertices[:, 2] > 0.01
+    previous = mesh.vertices
+    for k in range(1, 40):
+        shape = mesh.vertices.copy()
+        shape[top, 2] -= 0.0015 * k  # the top layer closes in: 0.0215 apart at the end, within h
+        angle = 0.01 * k  # and the whole fold turns
+        c, s = np.cos(angle), np.sin(angle)
+        shape = shape @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        a, b = plain.value_and_gradient(shape), cleared.value_and_gradient(shape)
+        assert a[0] == pytest.approx(b[0], rel=1e-12) and np.allclose(a[1], b[1], rtol=1e-12, atol=0.0)  # sums' order
+        assert plain.min_distance_at(shape) == pytest.approx(cleared.min_distance_at(shape), rel=1e-12)
+        assert plain.intersects(shape) == cleared.intersects(shape) is False
+        assert plain.stepsize(previous, shape) == cleared.stepsize(previous, shape) == 1.0
+        previous = shape
+    assert a[0] > 0  # the last shapes are within reach: the barrier acts
+    through = previous.copy()
+    through[top, 2] -= 0.1  # then through the bottom layer
+    assert plain.stepsize(previous, through) == cleared.stepsize(previous, through) < 0.5
+    assert builds["cleared"] < 0.5 * builds["plain"]
+
+
+def test_a_clearances_bound_holds_under_rigid_motion_and_shrinks_with_the_drift():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(50, 3))
+    clearance = Clearance(x, 0.3, np.asfortranarray(x), None, crossing_free=True)
+    angle = 0.7
+    turned = x @ np.array([[np.cos(angle), 0.0, np.sin(angle)], [0.0, 1.0, 0.0], [-np.sin(angle), 0.0, np.cos(angle)]]) + 5.0
+    assert clearance.lower_bound(turned) == pytest.approx(0.3, abs=1e-9)  # distances do not change under rigid motion
+    moved = turned.copy()
+    moved[7] += [0.05, 0.0, 0.0]
+    assert 0.3 - 2 * 0.05 - 1e-9 <= clearance.lower_bound(moved) < 0.3  # one vertex 0.05 away (the fit shifts a little)
+    assert clearance.lower_bound(turned, moved) <= clearance.lower_bound(moved)  # a path: the worse of its ends
