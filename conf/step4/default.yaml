@@ -52,9 +52,11 @@ self_contact: true           # the accessory's own pairs in the barrier and the 
                              # (an input that already crosses itself keeps those crossings: 2 rings around each are left out)
 self_ccd: additive           # narrow phase of the own pairs' CCD: additive (ipctk's Additive CCD, stops at 0.9 of a contact; ~5x faster on a
                              # shell's near-parallel neighbours) | tight_inclusion (ccd_tolerance; the base's CCD always uses it)
-self_clearance: 1.0          # own contact sets reach this many self-contact h beyond the barrier's reach: at the shapes near
+self_clearance: 0.25         # own contact sets reach this many self-contact h beyond the barrier's reach: at the shapes near
                              # one (within half the spare distance, up to a rigid motion) no own pair can be within reach, so
-                             # the barrier, the CCD and the crossing test need no broad phase (0: every evaluation builds its own)
+                             # the barrier, the CCD and the crossing test need no broad phase (0: the barrier's set is built at
+                             # every new shape; its bound still spares CCD and crossing tests). Step-4 benchmark, 500 + 50
+                             # iterations: 0 -> 79.8 s, 0.25 -> 78.1, 0.5 -> 78.9, 1.0 -> 82.1 (a wider set costs more to build)
 area_floor: 1.0e-12          # faces below this fraction of the mean area are zero-area: weight 0 in the Poisson solve, regularized in E_NH (no NaN)
 min_young: 1000.0            # E is clamped at this (paper: E >= 1000)
 default_material: plastic    # used when example.yaml gives no material
