@@ -196,12 +196,11 @@ class SelfContact:
         Near a crossing-free clearance no crossing can have begun; an input with crossings of its own always
         takes the exact test (its zones' borders filter pairs by vertex, which the argument does not cover)."""
         clearance = self._clearance
-        if (self.excluded_vertices == 0 and clearance is not None and clearance.crossing_free
-                and clearance.lower_bound(x) > 0.0):
-            return False
-        crosses = bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))
-        if not crosses:
+        proven = (self.excluded_vertices == 0 and clearance is not None and clearance.crossing_free
+                  and clearance.lower_bound(x) > 0.0)
+        crosses = False if proven else bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))
+        if not crosses:  # proven or tested: a clearance built here next is crossing-free too
             self._free = np.array(x, copy=True)
-            if clearance is not None and np.array_equal(clearance.x, x):
-                clearance.crossing_free = True
+            if clearance is not None and not clearance.crossing_free and clearance.lower_bound(x) > 0.0:
+                clearance.crossing_free = True  # the path between them is contact-free both ways
         return crosses

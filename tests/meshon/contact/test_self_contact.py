@@ -1,5 +1,6 @@
 """Self-contact: a folded strip repels itself, a motion through itself is stopped, an input's own crossings are kept out."""
 
+import ipctk
 import numpy as np
 import pytest
 import torch
@@ -137,3 +138,30 @@ def test_a_clearances_bound_holds_under_rigid_motion_and_shrinks_with_the_drift(
     moved[7] += [0.05, 0.0, 0.0]
     assert 0.3 - 2 * 0.05 - 1e-9 <= clearance.lower_bound(moved) < 0.3  # one vertex 0.05 away (the fit shifts a little)
     assert clearance.lower_bound(turned, moved) <= clearance.lower_bound(moved)  # a path: the worse of its ends
+
+
+def test_a_shape_proven_crossing_free_passes_its_proof_on_to_the_clearance_built_there(monkeypatch):
+    """Steps as Step 4 takes them (step bound, crossing test, then the barrier): the top layer slides a little each
+    step, so the barrier's bound needs a new set at every step while the crossing proof holds: the exact test runs once."""
+    mesh = _two_layers(0.08)
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.03, min_distance=1e-4, rings=2,
+                          ccd_tolerance=CCD_TOLERANCE, clearance=0.25)
+    calls = []
+    exact = ipctk.has_intersections
+    monkeypatch.setattr(ipctk, "has_intersections", lambda *args: calls.append(1) or exact(*args))
+    top = mesh.vertices[:, 2] > 0.01
+    previous = mesh.vertices
+    for k in range(1, 11):
+        shape = mesh.vertices.copy()
+        shape[top, 0] += 0.006 * k
+        assert contact.stepsize(previous, shape) == 1.0
+        assert not contact.intersects(shape)
+        assert contact.value_and_gradient(shape)[0] == 0.0
+        previous = shape
+    assert len(calls) == 1
+    through = previous.copy()
+    through[top, 2] -= 0.1  # the top layer 0.02 under the bottom one: too far from any clearance for a proof
+    assert not contact.intersects(through) and len(calls) == 2  # tested (its end alone crosses nothing)
+    folded = previous.copy()
+    folded[top & (previous[:, 0] > 0.0), 2] -= 0.1  # half the top layer through the bottom one: a crossing
+    assert contact.intersects(folded)
