@@ -56,7 +56,7 @@ self_clearance: 0.25         # own contact sets reach this many self-contact h b
                              # one (within half the spare distance, up to a rigid motion) no own pair can be within reach, so
                              # the barrier, the CCD and the crossing test need no broad phase (0: the barrier's set is built at
                              # every new shape; its bound still spares CCD and crossing tests). Step-4 benchmark, 500 + 50
-                             # iterations: 0 -> 79.8 s, 0.25 -> 78.1, 0.5 -> 78.9, 1.0 -> 82.1 (a wider set costs more to build)
+                             # iterations, one run each: 0 -> 79.8 s, 0.25 -> 78.1, 0.5 -> 78.9, 1.0 -> 82.1 (a wider set costs more to build)
 area_floor: 1.0e-12          # faces below this fraction of the mean area are zero-area: weight 0 in the Poisson solve, regularized in E_NH (no NaN)
 min_young: 1000.0            # E is clamped at this (paper: E >= 1000)
 default_material: plastic    # used when example.yaml gives no material

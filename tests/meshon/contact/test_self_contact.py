@@ -165,3 +165,16 @@ def test_a_shape_proven_crossing_free_passes_its_proof_on_to_the_clearance_built
     folded = previous.copy()
     folded[top & (previous[:, 0] > 0.0), 2] -= 0.1  # half the top layer through the bottom one: a crossing
     assert contact.intersects(folded)
+
+
+@pytest.mark.parametrize("dhat, dmin", [(0.3001, 0.0), (0.2, 0.1001), (0.0501, 0.25)])
+def test_ipctks_contact_set_holds_every_pair_closer_than_its_reach_the_clearances_bound_rests_on_it(dhat, dmin):
+    """A vertex 0.3 over a triangle: in the set built with dmin + dhat just above 0.3, not in the one just below."""
+    vertices = np.asfortranarray([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.2, 0.2, 0.3]])
+    faces = np.array([[0, 1, 2]], np.int32)
+    mesh = ipctk.CollisionMesh(vertices, ipctk.edges(faces), faces)
+    within, beyond = ipctk.NormalCollisions(), ipctk.NormalCollisions()
+    within.build(mesh, vertices, dhat, dmin)
+    beyond.build(mesh, vertices, dhat - 2e-4, dmin)
+    assert len(within) > 0 and np.sqrt(within.compute_minimum_distance(mesh, vertices)) == pytest.approx(0.3)
+    assert len(beyond) == 0
