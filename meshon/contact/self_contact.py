@@ -24,9 +24,11 @@ largest vertex displacement, so at any shape whose vertices lie within m of the 
 (after the best rigid fit) every pair is at least bound - 2 m apart: the barrier is 0 while that
 exceeds its reach, a motion needs no CCD while it exceeds the kept separation, and a shape cannot
 cross itself while it stays positive (a crossing begins with a vertex-face or edge-edge contact,
-and none can happen on the straight path from the clearance's crossing-free shape). A soft band
-whose own pairs never come within reach (its closest ones are neighbours in the surface) builds a
-new clearance every few steps instead of three ipctk broad phases per step.
+and none can happen on the straight path from the clearance's crossing-free shape). On the Step-4
+benchmark's soft band, whose own pairs never come within reach (its closest ones are neighbours in
+the surface), it spares most exact crossing tests (331 instead of 762 in 550 iterations) and some
+CCD sweeps; its sets are still rebuilt about once per step (the band deforms faster than the bound
+allows).
 """
 
 from typing import Any
