@@ -23,7 +23,7 @@ shape. Pair distances do not change under rigid motion, and a pair's changes by 
 largest vertex displacement, so at any shape whose vertices lie within m of the clearance's shape
 (after the best rigid fit) every pair is at least bound - 2 m apart: the barrier is 0 while that
 exceeds its reach, a motion needs no CCD while it exceeds the kept separation, and a shape cannot
-cross itself while it stays positive (a crossing begins with a vertex-face or edge-edge contact,
+cross itself while it exceeds that too (a crossing begins with a vertex-face or edge-edge contact,
 and none can happen on the straight path from the clearance's crossing-free shape). On the Step-4
 benchmark's soft band, whose own pairs never come within reach (its closest ones are neighbours in
 the surface), it spares most exact crossing tests (331 instead of 762 in 550 iterations) and some
@@ -195,14 +195,15 @@ class SelfContact:
     def intersects(self, x: np.ndarray) -> bool:
         """Whether the accessory at x crosses itself outside its own input crossings (exact).
 
-        Near a crossing-free clearance no crossing can have begun; an input with crossings of its own always
-        takes the exact test (its zones' borders filter pairs by vertex, which the argument does not cover)."""
+        Near a crossing-free clearance no crossing can have begun (its bound stays above the kept separation
+        along the way, a margin far above rounding); an input with crossings of its own always takes the exact
+        test (its zones' borders filter pairs by vertex, which the argument does not cover)."""
         clearance = self._clearance
-        proven = (self.excluded_vertices == 0 and clearance is not None and clearance.crossing_free
-                  and clearance.lower_bound(x) > 0.0)
+        near = clearance is not None and clearance.lower_bound(x) > self.kept_distance
+        proven = self.excluded_vertices == 0 and near and clearance.crossing_free
         crosses = False if proven else bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))
         if not crosses:  # proven or tested: a clearance built here next is crossing-free too
             self._free = np.array(x, copy=True)
-            if clearance is not None and not clearance.crossing_free and clearance.lower_bound(x) > 0.0:
+            if near:
                 clearance.crossing_free = True  # the path between them is contact-free both ways
         return crosses

@@ -90,13 +90,15 @@ def test_parts_touching_at_rest_keep_a_finite_barrier_offset_below_their_gap():
     assert contact.min_distance_at(mesh.vertices) == pytest.approx(1e-12, rel=1e-3)
 
 
-def test_a_clearance_spares_broad_phases_and_changes_no_value_gradient_step_bound_or_crossing_test():
+@pytest.mark.parametrize("area_weighted", [False, True])
+def test_a_clearance_spares_broad_phases_and_changes_no_value_gradient_step_bound_or_crossing_test(area_weighted):
     """Shapes along a closing, turning fold: the clearance (contact sets that reach farther, and the bound they give
     near them) must answer exactly as building every set anew, with fewer builds."""
     mesh = _two_layers(0.08)
-    plain = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.03, min_distance=1e-4, rings=2, ccd_tolerance=CCD_TOLERANCE)
+    plain = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.03, min_distance=1e-4, rings=2,
+                        ccd_tolerance=CCD_TOLERANCE, area_weighted=area_weighted)
     cleared = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.03, min_distance=1e-4, rings=2,
-                          ccd_tolerance=CCD_TOLERANCE, clearance=1.0)
+                          ccd_tolerance=CCD_TOLERANCE, area_weighted=area_weighted, clearance=1.0)
     builds = {"plain": 0, "cleared": 0}
     for name, contact in (("plain", plain), ("cleared", cleared)):
         original = contact._build_clearance
@@ -118,7 +120,9 @@ def test_a_clearance_spares_broad_phases_and_changes_no_value_gradient_step_boun
         assert a[0] == pytest.approx(b[0], rel=1e-12) and np.allclose(a[1], b[1], rtol=1e-12, atol=0.0)  # sums' order
         assert plain.min_distance_at(shape) == pytest.approx(cleared.min_distance_at(shape), rel=1e-12)
         assert plain.intersects(shape) == cleared.intersects(shape) is False
-        assert plain.stepsize(previous, shape) == cleared.stepsize(previous, shape) == 1.0
+        swept = ipctk.compute_collision_free_stepsize(plain.mesh, np.asfortranarray(previous), np.asfortranarray(shape),
+                                                      min_distance=plain.kept_distance, narrow_phase_ccd=plain.narrow_phase)
+        assert cleared.stepsize(previous, shape) == swept == 1.0  # ipctk's own CCD of the step agrees
         previous = shape
     assert a[0] > 0  # the last shapes are within reach: the barrier acts
     through = previous.copy()
@@ -138,6 +142,11 @@ def test_a_clearances_bound_holds_under_rigid_motion_and_shrinks_with_the_drift(
     moved[7] += [0.05, 0.0, 0.0]
     assert 0.3 - 2 * 0.05 - 1e-9 <= clearance.lower_bound(moved) < 0.3  # one vertex 0.05 away (the fit shifts a little)
     assert clearance.lower_bound(turned, moved) <= clearance.lower_bound(moved)  # a path: the worse of its ends
+    # a path between two shapes is measured against one rigid placement: a half turn is no rigid motion of its path
+    # (its midpoint collapses onto the axis), so its ends fitted one by one would wrongly keep the bound
+    half_turn = turned @ np.diag([-1.0, -1.0, 1.0])
+    assert clearance.lower_bound(half_turn) == pytest.approx(0.3, abs=1e-9)
+    assert clearance.lower_bound(turned, half_turn) < 0
 
 
 def test_a_shape_proven_crossing_free_passes_its_proof_on_to_the_clearance_built_there(monkeypatch):
@@ -178,3 +187,20 @@ def test_ipctks_contact_set_holds_every_pair_closer_than_its_reach_the_clearance
     beyond.build(mesh, vertices, dhat - 2e-4, dmin)
     assert len(within) > 0 and np.sqrt(within.compute_minimum_distance(mesh, vertices)) == pytest.approx(0.3)
     assert len(beyond) == 0
+
+
+def test_an_input_that_crosses_itself_always_takes_the_exact_crossing_test(monkeypatch):
+    a, b = trimesh.creation.icosphere(2), trimesh.creation.icosphere(2)
+    b.apply_translation([1.5, 0.0, 0.0])
+    both = trimesh.util.concatenate([a, b])
+    mesh = WeldedMesh.of(np.asarray(both.vertices), np.asarray(both.faces))
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.05, min_distance=1e-4, rings=2,
+                          ccd_tolerance=CCD_TOLERANCE, clearance=1.0)
+    calls = []
+    exact = ipctk.has_intersections
+    monkeypatch.setattr(ipctk, "has_intersections", lambda *args: calls.append(1) or exact(*args))
+    for k in range(3):
+        shape = mesh.vertices + [1e-4 * k, 0.0, 0.0]  # barely moved: a clearance would prove it
+        assert not contact.intersects(shape)
+        contact.value_and_gradient(shape)
+    assert len(calls) == 3
