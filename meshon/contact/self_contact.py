@@ -199,11 +199,11 @@ class SelfContact:
         along the way, a margin far above rounding); an input with crossings of its own always takes the exact
         test (its zones' borders filter pairs by vertex, which the argument does not cover)."""
         clearance = self._clearance
-        near = clearance is not None and clearance.lower_bound(x) > self.kept_distance
-        proven = self.excluded_vertices == 0 and near and clearance.crossing_free
+        near = clearance if clearance is not None and clearance.lower_bound(x) > self.kept_distance else None
+        proven = self.excluded_vertices == 0 and near is not None and near.crossing_free
         crosses = False if proven else bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))
         if not crosses:  # proven or tested: a clearance built here next is crossing-free too
             self._free = np.array(x, copy=True)
-            if near:
-                clearance.crossing_free = True  # the path between them is contact-free both ways
+            if near is not None:
+                near.crossing_free = True  # the path between them is contact-free both ways
         return crosses
