@@ -17,7 +17,7 @@ by half the closest rest distance where parts touch numerically at rest): it gro
 as a pair closes to it and vanishes ``h`` beyond it, so its contacts settle where the CCD lets
 steps go.
 
-Most evaluations need no broad phase: a contact set built with ``clearance`` more reach than the
+Evaluations near a built contact set need no broad phase: one built with ``clearance`` more reach than the
 barrier's is a *clearance* (:class:`Clearance`), a lower bound on every own pair's distance at that
 shape. Pair distances do not change under rigid motion, and a pair's changes by at most twice the
 largest vertex displacement, so at any shape whose vertices lie within m of the clearance's shape
@@ -51,17 +51,15 @@ class Clearance:
     def __init__(self, x: np.ndarray, bound: float, vertices: np.ndarray, collisions: Any, crossing_free: bool) -> None:
         self.x, self.bound, self.vertices, self.collisions = x, bound, vertices, collisions
         self.crossing_free = crossing_free  # the exact crossing test passed at x
-        self.centroid = x.mean(axis=0)  # (3,)
-        self.centered = x - self.centroid  # (V, 3)
+        self.centered = x - x.mean(axis=0)  # (V, 3)
 
     def drift(self, *shapes: np.ndarray) -> float:
         """Largest distance of a vertex of any of ``shapes`` (each (V, 3)) from its place in this shape, moved by the
         rigid motion that fits it best onto the first (Kabsch): straight paths between them drift no farther."""
-        target = shapes[0] - shapes[0].mean(axis=0)
-        u, _, vt = np.linalg.svd(self.centered.T @ target)  # (3, 3)
-        d = np.sign(np.linalg.det(u @ vt)) or 1.0
-        rotation = u @ np.diag([1.0, 1.0, d]) @ vt  # row vectors: x_ref R
-        moved = self.centered @ rotation + shapes[0].mean(axis=0)  # (V, 3) this shape, rigidly on the first
+        centroid = shapes[0].mean(axis=0)  # (3,)
+        u, _, vt = np.linalg.svd(self.centered.T @ (shapes[0] - centroid))  # (3, 3)
+        rotation = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt  # row vectors: x_ref R, no reflection
+        moved = self.centered @ rotation + centroid  # (V, 3) this shape, rigidly on the first
         return max(float(np.sqrt(np.square(shape - moved).sum(axis=1).max())) for shape in shapes)
 
     def lower_bound(self, *shapes: np.ndarray) -> float:
