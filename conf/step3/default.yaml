@@ -36,6 +36,8 @@ ccd: true                    # continuous collision check of every step (ipctk);
 ccd_tolerance: 1.0e-6        # Tight-Inclusion's time tolerance (ipctk's default; bounds stay conservative)
 ipc_threads: 1               # ipctk threads: 1 = the same inputs give the same bits (its parallel sums vary in the
                              # last digits run to run; on 2 cores 1 thread is no slower here); 0 = all cores
+ipc_check_threads: 0         # ipctk threads for the answers no thread order changes (free steps, smallest distances; a step
+                             # cut short is computed again on ipc_threads: the same bits): 0 = all cores (meshon/contact/threads.py)
 max_backtracks: 8            # step halvings before a step is skipped
 max_points: null             # vertices per side in L_p; null = all
 alternative_starts: 5        # Step 2's other free poses (other Step-1 minima, other trajectories) Step 3 also runs from; 0 = the paper

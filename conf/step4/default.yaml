@@ -46,6 +46,9 @@ ccd: true                    # continuous collision checks of every step; false 
 ccd_tolerance: 1.0e-3        # Tight-Inclusion's time tolerance: the bound is conservative, at most 0.1% of the step short
 ipc_threads: 1               # ipctk threads: 1 = bit-for-bit reproducible (its parallel sums vary run to run); 0 = all cores
                              # (ipctk's 1e-6 takes seconds when faces approach parallel, as a fitting shell's do)
+ipc_check_threads: 0         # ipctk threads for the answers no thread order changes (crossing tests, empty contact sets, free steps,
+                             # smallest distances; a set or step that is not is computed again on ipc_threads, so results stay
+                             # the same to the bit): 0 = all cores (meshon/contact/threads.py)
 ccd_fraction: 0.8            # a step is cut to this fraction of ipctk's collision-free step size
 max_backtracks: 8            # halvings of a step whose end fails the exact intersection test or the line search
 self_contact: true           # the accessory's own pairs in the barrier and the CCD, so a soft shell cannot fold into itself

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import ipctk
 import numpy as np
 
+from meshon.contact.threads import order_free
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import AccessorySurface
 from meshon.geometry.collision_mesh import LocalCollisionMesh
@@ -74,13 +75,18 @@ class ContinuousCollision:
         if local.mesh is None:
             return self.min_distance
         vertices = local.vertices(world)
-        candidates = ipctk.Candidates()  # the (tight) broad phase of this pose, not the build's inflated one
-        candidates.build(local.mesh, vertices, self.min_distance)
-        collisions = ipctk.NormalCollisions()
-        collisions.build(candidates, local.mesh, vertices, self.min_distance)
-        value = self.min_distance
-        if len(collisions):
-            value = min(value, float(np.sqrt(collisions.compute_minimum_distance(local.mesh, vertices))))
+        mesh = local.mesh
+
+        def smallest() -> float:  # a minimum: the same in any thread order
+            candidates = ipctk.Candidates()  # the (tight) broad phase of this pose, not the build's inflated one
+            candidates.build(mesh, vertices, self.min_distance)
+            collisions = ipctk.NormalCollisions()
+            collisions.build(candidates, mesh, vertices, self.min_distance)
+            if len(collisions) == 0:
+                return self.min_distance
+            return min(self.min_distance, float(np.sqrt(collisions.compute_minimum_distance(mesh, vertices))))
+
+        value = order_free(smallest)
         self._separation = (world.copy(), value)
         return value
 
@@ -100,6 +106,7 @@ class ContinuousCollision:
         if local.mesh is None:
             return 1.0
         v0, v1 = local.vertices(start), local.vertices(end)
+        # on the sums' threads: a step bound cut short would be computed twice, and the local mesh's candidates are few
         if start_separation is None:
             t = float(ipctk.compute_collision_free_stepsize(local.mesh, v0, v1, min_distance=self.min_distance,
                                                          narrow_phase_ccd=self.narrow_phase))
@@ -120,14 +127,16 @@ class ContinuousCollision:
         local = self.local
         if local.mesh is None:
             return True
-        v0, v1 = local.vertices(start), local.vertices(end)
-        if ipctk.is_step_collision_free(local.mesh, v0, v1, min_distance=self.min_distance,
-                                        narrow_phase_ccd=self.narrow_phase):
+        v0, v1, mesh = local.vertices(start), local.vertices(end), local.mesh
+
+        def free(required: float) -> bool:  # a boolean: the same in any thread order
+            return order_free(lambda: bool(ipctk.is_step_collision_free(mesh, v0, v1, min_distance=required,
+                                                                        narrow_phase_ccd=self.narrow_phase)))
+
+        if free(self.min_distance):
             return True
         required = self._required_distance(start)  # a start closer than min_distance may still move away
-        return required < self.min_distance and ipctk.is_step_collision_free(
-            local.mesh, v0, v1, min_distance=required, narrow_phase_ccd=self.narrow_phase
-        )
+        return required < self.min_distance and free(required)
 
 
 @dataclass(frozen=True)

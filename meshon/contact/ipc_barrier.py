@@ -16,7 +16,6 @@ distance lies above the separation the continuous collision check keeps: with dm
 barrier's contacts settle closer than that, and every step is then cut to a crawl toward it.
 """
 
-import os
 from typing import Any
 
 import ipctk
@@ -24,15 +23,11 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
+from meshon.contact.threads import order_free
 from meshon.core.device import on_device, to_numpy
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import AccessorySurface
 from meshon.geometry.collision_mesh import LocalCollisionMesh
-
-
-def set_ipc_threads(threads: int) -> None:
-    """ipctk's thread count for what follows (0: every core); 1 makes its sums, and so the stages, reproducible."""
-    ipctk.set_num_threads(threads if threads > 0 else (os.cpu_count() or 1))
 
 
 def adapted_stiffness(stiffness: float, previous: float, current: float, below: float, cap: float) -> float:
@@ -100,7 +95,7 @@ class IPCBarrier:
         vertices, collisions = self._collisions(x, surface)
         if len(collisions) == 0:
             return self.reach
-        return float(np.sqrt(collisions.compute_minimum_distance(self.local.mesh, vertices)))
+        return float(np.sqrt(order_free(lambda: collisions.compute_minimum_distance(self.local.mesh, vertices))))
 
     def value_and_gradient(self, x: np.ndarray, surface: AccessorySurface) -> tuple[float, np.ndarray]:
         """Barrier (float) and its gradient (V, 3) at accessory vertices x (V, 3)."""

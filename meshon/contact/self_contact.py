@@ -40,6 +40,7 @@ import torch
 
 from meshon.contact.ccd import motion_is_free, narrow_phase
 from meshon.contact.ipc_barrier import BarrierFunction
+from meshon.contact.threads import order_free
 from meshon.geometry.self_intersection import crossing_zones, self_crossings
 
 REST_GAP_FLOOR = 1e-9  # region units: pairs closer at rest than this (numerically touching) set no scale
@@ -124,12 +125,18 @@ class SelfContact:
         last = self._clearance
         extra = self.clearance if last is None or last.bound >= self.offset + self.h else 0.0
         vertices = np.asfortranarray(x, dtype=np.float64)
-        collisions = ipctk.NormalCollisions()
-        collisions.use_area_weighting = self.area_weighted
-        collisions.build(self.mesh, vertices, self.h + extra, self.offset)
+
+        def build() -> Any:
+            collisions = ipctk.NormalCollisions()
+            collisions.use_area_weighting = self.area_weighted
+            collisions.build(self.mesh, vertices, self.h + extra, self.offset)
+            return collisions
+
+        collisions = order_free(build, lambda built: len(built) == 0)  # an empty set, in any thread order
         bound = self.offset + self.h + extra  # no pair within it is missing from the set
         if len(collisions):
-            bound = min(bound, float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices))))
+            bound = min(bound, float(np.sqrt(order_free(lambda: collisions.compute_minimum_distance(self.mesh,
+                                                                                                   vertices)))))
         free = self._free is not None and np.array_equal(self._free, x)
         self._clearance = Clearance(np.array(x, copy=True), bound, vertices, collisions, free)
         return self._clearance
@@ -137,18 +144,22 @@ class SelfContact:
     def _smallest_distance(self, x: np.ndarray, dhat: float, dmin: float) -> float:
         """Smallest pair distance at x (V, 3) if below ``dmin + dhat``, else ``dhat``."""
         vertices = np.asfortranarray(x, dtype=np.float64)
-        collisions = ipctk.NormalCollisions()
-        collisions.build(self.mesh, vertices, dhat, dmin)
-        if len(collisions) == 0:
-            return dhat
-        return float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices)))
+
+        def smallest() -> float:  # a minimum: the same in any thread order
+            collisions = ipctk.NormalCollisions()
+            collisions.build(self.mesh, vertices, dhat, dmin)
+            if len(collisions) == 0:
+                return dhat
+            return float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices)))
+
+        return order_free(smallest)
 
     def min_distance_at(self, x: np.ndarray) -> float:
         """Smallest distance between two of the accessory's own primitives at x (V, 3), if below offset + h (else h)."""
         vertices, collisions = self._barrier_set(x)
         if len(collisions) == 0:
             return self.h
-        closest = float(np.sqrt(collisions.compute_minimum_distance(self.mesh, vertices)))
+        closest = float(np.sqrt(order_free(lambda: collisions.compute_minimum_distance(self.mesh, vertices))))
         return closest if closest < self.offset + self.h else self.h
 
     def value_and_gradient(self, x: np.ndarray, surface: Any = None) -> tuple[float, np.ndarray]:
@@ -184,8 +195,8 @@ class SelfContact:
             return 1.0
         if motion_is_free(start, end, separation, required, movers=2):  # too short to close any pair
             return 1.0
-        return float(ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, min_distance=required,
-                                                          narrow_phase_ccd=self.narrow_phase))
+        return order_free(lambda: float(ipctk.compute_collision_free_stepsize(
+            self.mesh, v0, v1, min_distance=required, narrow_phase_ccd=self.narrow_phase)), lambda t: t >= 1.0)
 
     def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
         return self.stepsize(start, end) >= 1.0
@@ -199,7 +210,7 @@ class SelfContact:
         clearance = self._clearance
         near = clearance if clearance is not None and clearance.lower_bound(x) > self.kept_distance else None
         proven = self.excluded_vertices == 0 and near is not None and near.crossing_free
-        crosses = False if proven else bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64)))
+        crosses = False if proven else order_free(lambda: bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64))))
         if not crosses:  # proven or tested: a clearance built here next is crossing-free too
             self._free = np.array(x, copy=True)
             if near is not None:

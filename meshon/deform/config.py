@@ -54,6 +54,7 @@ class Step4Config:
     ccd: bool  # continuous collision checks of every step (base and self); false: the end shape's crossing test only
     ccd_tolerance: float  # time tolerance of Tight-Inclusion CCD: step bounds stay conservative, at most this short
     ipc_threads: int  # ipctk's threads (1: bit-for-bit reproducible; its parallel sums vary in the last bits; 0: all cores)
+    ipc_check_threads: int  # ipctk's threads for answers no thread order changes (meshon/contact/threads.py; 0: all cores)
     ccd_fraction: float  # a step is cut to this fraction of the collision-free step size
     max_backtracks: int
     self_contact: bool  # the accessory's own non-adjacent pairs in the barrier and the CCD (welded mesh)

@@ -74,9 +74,10 @@ import torch
 from tqdm import tqdm
 
 from meshon.contact.ccd import BaseContactPath, ContinuousCollision
-from meshon.contact.ipc_barrier import IPCBarrier, NearContact, adapted_stiffness, set_ipc_threads
+from meshon.contact.ipc_barrier import IPCBarrier, NearContact, adapted_stiffness
 from meshon.contact.safe_step import PathCheck, safe_step
 from meshon.contact.self_contact import SelfContact
+from meshon.contact.threads import set_ipc_threads
 from meshon.core.certificate import OWN_CROSSING_RINGS
 from meshon.core.device import to_numpy
 from meshon.core.mesh import face_areas
@@ -515,7 +516,7 @@ def elastic_deform(problem: CompositionProblem, start: StageStart, cfg: Step4Con
     if guidance is None:
         guidance, sds_info = make_guidance(problem, cfg.sds)
     pose = start.required_pose("step4")
-    set_ipc_threads(cfg.ipc_threads)
+    set_ipc_threads(cfg.ipc_threads, cfg.ipc_check_threads)
     given = problem.accessory_material
     if given is None and "material" in start.context:  # the VLM Material Verifier's, when example.yaml has none
         given = start.context["material"]

@@ -150,6 +150,7 @@ class Step3Config:
     ccd: bool  # continuous collision check of every step (straight-line vertex motion); false: the end pose's crossings only
     ccd_tolerance: float  # time tolerance of Tight-Inclusion CCD: step bounds stay conservative, at most this short
     ipc_threads: int  # ipctk's threads (1: bit-for-bit reproducible; its parallel sums vary in the last bits; 0: all cores)
+    ipc_check_threads: int  # ipctk's threads for answers no thread order changes (meshon/contact/threads.py; 0: all cores)
     max_backtracks: int
     max_points: int | None  # vertices per side in L_p (None: all); the barrier always uses all
     alternative_starts: int  # how many of Step 2's other free poses Step 3 also runs from (0: the paper)

@@ -37,9 +37,10 @@ import torch
 from tqdm import tqdm
 
 from meshon.contact.ccd import BaseContactPath, ContinuousCollision
-from meshon.contact.ipc_barrier import IPCBarrier, set_ipc_threads
+from meshon.contact.ipc_barrier import IPCBarrier
 from meshon.contact.potential import ContactPotential, known_separation
 from meshon.contact.safe_step import PathCheck, safe_step
+from meshon.contact.threads import set_ipc_threads
 from meshon.contact.vertex_barrier import VertexFaceBarrier, edge_samples
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
@@ -268,7 +269,7 @@ def rigid_finetune(problem: CompositionProblem, start: StageStart, cfg: Step3Con
                    progress: bool = False) -> StageResult:
     """Run Step 3 from the start pose and from up to ``cfg.alternative_starts`` intersection-free
     ``start.alternatives``; returns the run that ends tightest (lowest L_p)."""
-    set_ipc_threads(cfg.ipc_threads)
+    set_ipc_threads(cfg.ipc_threads, cfg.ipc_check_threads)
     pose = start.required_pose("step3")
     candidates = start.alternatives[: cfg.alternative_starts]
     test = IntersectionTest(problem)  # Step 2's alternatives are free; anything else may not be

@@ -1,0 +1,51 @@
+"""ipctk's threads: its sums on ``ipc_threads`` (1: reproducible to the bit), the answers no thread order changes on all.
+
+ipctk's parallel sums (barrier values, gradients, Hessians) and the order of the contact sets it builds
+vary with the order its threads take, so Steps 3 and 4 run them on one thread (``ipc_threads: 1``).
+Some of its answers cannot vary: whether a shape crosses itself or a straight motion is free of contacts
+(booleans), the smallest distance in a set (a minimum), whether a contact set is empty, and whether a
+collision-free step size is the whole step (1: every candidate's CCD then ran with the whole step as its
+bound, whatever the order, so they all ran exactly as on one thread). Those run on ``ipc_check_threads``
+(0: every core) through :func:`order_free`; a set that is not empty or a step that is cut short is
+computed again on ``ipc_threads``, so every answer is the one a run on ``ipc_threads`` alone gives, bit for
+bit. On the Step-4 benchmark's band the own pairs' sets are empty and their steps free, and these calls
+take about half the time on 2 cores.
+"""
+
+import os
+from collections.abc import Callable
+from typing import TypeVar
+
+import ipctk
+
+T = TypeVar("T")
+
+_threads = {"sums": 1, "checks": 1}  # ipctk's threads for order-dependent and order-free work
+
+
+def _count(threads: int) -> int:
+    return threads if threads > 0 else (os.cpu_count() or 1)
+
+
+def set_ipc_threads(threads: int, check_threads: int | None = None) -> None:
+    """ipctk's threads for what follows: ``threads`` for its sums and contact sets (0: every core; 1 makes them,
+    and so the stages, reproducible), ``check_threads`` for the answers no thread order changes (default: the same)."""
+    _threads["sums"] = _count(threads)
+    _threads["checks"] = _count(threads if check_threads is None else check_threads)
+    ipctk.set_num_threads(_threads["sums"])
+
+
+def order_free(call: Callable[[], T], free: Callable[[T], bool] | None = None) -> T:
+    """``call()`` (ipctk work) on the check threads; its answer if ``free`` accepts it (an answer every thread order
+    gives; default: any), else ``call()`` again on the sums' threads (the answer a run on them alone gives)."""
+    sums, checks = _threads["sums"], _threads["checks"]
+    if checks == sums:
+        return call()
+    ipctk.set_num_threads(checks)
+    try:
+        answer = call()
+    finally:
+        ipctk.set_num_threads(sums)
+    if free is None or free(answer):
+        return answer
+    return call()
