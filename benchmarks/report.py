@@ -1,6 +1,7 @@
 """What every benchmark script writes: its report as JSON (to a file and stdout) with the machine it ran on."""
 
 import json
+import os
 import platform
 from pathlib import Path
 
@@ -8,7 +9,7 @@ import torch
 
 
 def machine_info() -> dict:
-    return {"cpu_count": torch.get_num_threads(), "platform": platform.platform(),
+    return {"cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(), "platform": platform.platform(),
             "python": platform.python_version(), "torch": torch.__version__}
 
 

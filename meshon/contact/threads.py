@@ -12,7 +12,6 @@ bit. On the Step-4 benchmark's band the own pairs' sets are empty and their step
 take about half the time on 2 cores.
 """
 
-import os
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -23,15 +22,15 @@ T = TypeVar("T")
 _threads = {"sums": 1, "checks": 1}  # ipctk's threads for order-dependent and order-free work
 
 
-def _count(threads: int) -> int:
-    return threads if threads > 0 else (os.cpu_count() or 1)
-
-
 def set_ipc_threads(threads: int, check_threads: int | None = None) -> None:
     """ipctk's threads for what follows: ``threads`` for its sums and contact sets (0: every core; 1 makes them,
-    and so the stages, reproducible), ``check_threads`` for the answers no thread order changes (default: the same)."""
-    _threads["sums"] = _count(threads)
-    _threads["checks"] = _count(threads if check_threads is None else check_threads)
+    and so the stages, reproducible), ``check_threads`` for the answers no thread order changes (default: the same).
+    Both at most the cores this process may use."""
+    ipctk.set_num_threads(0)  # TBB's default: the cores this process may use
+    available = ipctk.get_num_threads()
+    _threads["sums"] = min(threads, available) if threads > 0 else available
+    checks = threads if check_threads is None else check_threads
+    _threads["checks"] = min(checks, available) if checks > 0 else available
     ipctk.set_num_threads(_threads["sums"])
 
 

@@ -1,7 +1,5 @@
 """ipctk's threads: order-free answers on every core, everything else as on the sums' threads, to the bit."""
 
-import os
-
 import ipctk
 import numpy as np
 import pytest
@@ -13,7 +11,17 @@ from meshon.geometry.self_intersection import WeldedMesh
 from tests.conftest import compose_config, sheet
 
 CCD_TOLERANCE = compose_config()["step4"]["ccd_tolerance"]
-pytestmark = pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores to run ipctk on two threads")
+
+
+def _cores() -> int:
+    """The cores ipctk may use here (TBB's default concurrency)."""
+    ipctk.set_num_threads(0)
+    cores = ipctk.get_num_threads()
+    ipctk.set_num_threads(1)
+    return cores
+
+
+pytestmark = pytest.mark.skipif(_cores() < 2, reason="needs two cores to run ipctk on two threads")
 
 
 @pytest.fixture(autouse=True)
