@@ -25,11 +25,12 @@ def load_config(overrides: list[str], config_name: str = "compose") -> dict[str,
 
 def problem_of(example: Example, cfg: dict[str, Any]) -> CompositionProblem:
     """The normalized problem of a loaded example, read with ``cfg["region"]``, its BVHs on ``cfg["bvh"]``, its
-    tensors on ``cfg["device"]`` (torch on ``cfg["torch_threads"]`` CPU threads)."""
-    from meshon.core.device import resolve_device, set_torch_threads
+    tensors on ``cfg["device"]`` (torch on ``cfg["torch_threads"]`` CPU threads, BLAS on ``cfg["blas_threads"]``)."""
+    from meshon.core.device import resolve_device, set_blas_threads, set_torch_threads
     from meshon.geometry.normalize import build_problem
 
     set_torch_threads(cfg["torch_threads"])
+    set_blas_threads(cfg["blas_threads"])
     return build_problem(example.base, example.accessory, example.region_faces, RegionConfig(**cfg["region"]),
                          material=example.spec.material, bvh=BVHConfig(**cfg["bvh"]),
                          device=str(resolve_device(cfg["device"])))

@@ -30,10 +30,10 @@ class PlannedStage:
 
 def example_entry(spec: ExampleSpec, cfg: dict[str, Any]) -> dict[str, Any]:
     """What the stage tasks get of an example: its folder, the content hash of its files, the region settings,
-    the BVH backend, the tensors' device and torch's CPU threads (``cfg["region"]``, ``cfg["bvh"]``, ``cfg["device"]``,
-    ``cfg["torch_threads"]``, as written)."""
+    the BVH backend, the tensors' device and torch's and BLAS's CPU threads (``cfg["region"]``, ``cfg["bvh"]``,
+    ``cfg["device"]``, ``cfg["torch_threads"]``, ``cfg["blas_threads"]``, as written)."""
     return {"dir": str(spec.root), "fingerprint": spec.fingerprint(), "region": cfg["region"], "bvh": cfg["bvh"],
-            "device": cfg["device"], "torch_threads": cfg["torch_threads"]}
+            "device": cfg["device"], "torch_threads": cfg["torch_threads"], "blas_threads": cfg["blas_threads"]}
 
 
 def compose_plan(cfg: dict[str, Any]) -> list[PlannedStage]:

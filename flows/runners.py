@@ -38,7 +38,10 @@ def _initialize_worker(records: Any, level: int, threads: int) -> None:
             os.environ[name] = str(threads)
         import torch
 
+        from meshon.contact.threads import limit_ipc_threads
+
         torch.set_num_threads(threads)
+        limit_ipc_threads(threads)  # ipctk's TBB reads no variable: its order-free checks would take every core
     # on MeshOn's own logger: Prefect configures the root logger again when a worker sets up a task run
     library = logging.getLogger(LIBRARY_LOGGER)
     library.addHandler(logging.handlers.QueueHandler(records))

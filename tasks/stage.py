@@ -108,10 +108,11 @@ def _problem(example_dir: str, fingerprint: str, region: tuple[tuple[str, Any], 
 
 def load_problem(example: dict) -> tuple[Any, Any]:
     """The normalized problem of an example and the loaded example (built once per process and example content),
-    with torch's CPU threads set as the example entry says."""
-    from meshon.core.device import set_torch_threads
+    with torch's and BLAS's CPU threads set as the example entry says."""
+    from meshon.core.device import set_blas_threads, set_torch_threads
 
     set_torch_threads(example["torch_threads"])
+    set_blas_threads(example["blas_threads"])
     return _problem(example["dir"], example["fingerprint"], tuple(sorted(example["region"].items())),
                     tuple(sorted(example["bvh"].items())), example["device"])
 

@@ -20,14 +20,23 @@ import ipctk
 T = TypeVar("T")
 
 _threads = {"sums": 1, "checks": 1}  # ipctk's threads for order-dependent and order-free work
+_limit = {"cores": 0}  # at most this many threads in this process (0: the cores it may use)
+
+
+def limit_ipc_threads(cores: int) -> None:
+    """At most ``cores`` ipctk threads in this process from now on (0: no limit), e.g. a worker process's share of
+    the machine when several run side by side."""
+    _limit["cores"] = max(cores, 0)
 
 
 def set_ipc_threads(threads: int, check_threads: int | None = None) -> None:
     """ipctk's threads for what follows: ``threads`` for its sums and contact sets (0: every core; 1 makes them,
     and so the stages, reproducible), ``check_threads`` for the answers no thread order changes (default: the same).
-    Both at most the cores this process may use."""
+    Both at most the cores this process may use (and :func:`limit_ipc_threads`)."""
     ipctk.set_num_threads(0)  # TBB's default: the cores this process may use
     available = ipctk.get_num_threads()
+    if _limit["cores"] > 0:
+        available = min(available, _limit["cores"])
     _threads["sums"] = min(threads, available) if threads > 0 else available
     checks = threads if check_threads is None else check_threads
     _threads["checks"] = min(checks, available) if checks > 0 else available

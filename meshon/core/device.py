@@ -61,6 +61,20 @@ def set_torch_threads(threads: int) -> None:
         torch.set_num_threads(threads)
 
 
+def set_blas_threads(threads: int) -> None:
+    """The threads of numpy's and scipy's BLAS (OpenBLAS) in this process (0: their default, one per core).
+
+    Their calls here are small (L-BFGS dot products, SuperLU's kernels, 3 x 3 fits), and their threads spin
+    after each call, contending with ipctk's, Embree's and FCPW's for the cores: one thread was measured 0.86x
+    the time of the Step-4 benchmark on 2 cores (docs/benchmarks/README.md). A threaded BLAS splits its sums
+    by the thread count, so one thread also makes the results independent of the machine's core count."""
+    from threadpoolctl import threadpool_limits
+
+    require(threads >= 0, f"blas_threads must be >= 0, got {threads}")
+    if threads > 0:
+        threadpool_limits(limits=threads, user_api="blas")  # process-wide until changed (not a context here)
+
+
 def describe(name: str, device: torch.device) -> str:
     """For the log: which device runs the tensors, and why when ``auto`` fell back to the CPU."""
     if name == "auto" and device.type == "cpu":

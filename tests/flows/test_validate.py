@@ -63,6 +63,8 @@ def test_relations_between_settings_are_checked_before_any_stage(tmp_path):
         _validate(folder, tmp_path, "step4.default_material=gum")
     with pytest.raises(ConfigError, match="torch_threads must be an integer >= 0"):
         _validate(folder, tmp_path, "torch_threads=-1")
+    with pytest.raises(ConfigError, match="blas_threads must be an integer >= 0"):
+        _validate(folder, tmp_path, "blas_threads=-1")
 
 
 def test_the_command_reports_a_mistake_in_one_line_and_exits_2(tmp_path):

@@ -13,6 +13,7 @@ from meshon.core.device import (
     describe,
     on_device,
     resolve_device,
+    set_blas_threads,
     set_torch_threads,
     to_numpy,
 )
@@ -116,3 +117,19 @@ def test_torch_threads_are_set_and_zero_keeps_what_torch_has():
             set_torch_threads(-1)
     finally:
         torch.set_num_threads(before)
+
+
+def test_blas_threads_are_set_for_numpy_and_scipy_and_zero_keeps_theirs():
+    import scipy.linalg  # noqa: F401 - scipy's own OpenBLAS, loaded
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads() -> set[int]:
+        return {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"}
+
+    with threadpool_limits(limits=None):  # whatever this test sets is undone after it
+        set_blas_threads(1)
+        assert blas_threads() == {1}
+        set_blas_threads(0)  # their own setting stays
+        assert blas_threads() == {1}
+        with pytest.raises(ConfigError, match="blas_threads must be >= 0"):
+            set_blas_threads(-1)

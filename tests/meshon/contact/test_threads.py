@@ -6,7 +6,7 @@ import pytest
 import trimesh
 
 from meshon.contact.self_contact import SelfContact
-from meshon.contact.threads import order_free, set_ipc_threads
+from meshon.contact.threads import limit_ipc_threads, order_free, set_ipc_threads
 from meshon.geometry.self_intersection import WeldedMesh
 from tests.conftest import compose_config, sheet
 
@@ -48,6 +48,14 @@ def test_a_free_answer_comes_from_the_check_threads_any_other_again_from_the_sum
     seen.clear()
     order_free(call, lambda answer: False)
     assert seen == [1]  # one thread count for both: computed once
+    limit_ipc_threads(1)  # a worker process's share: one core
+    try:
+        set_ipc_threads(1, 0)
+        seen.clear()
+        order_free(call, lambda answer: False)
+        assert seen == [1]
+    finally:
+        limit_ipc_threads(0)
 
 
 def _two_layers(gap: float, n: int) -> WeldedMesh:
