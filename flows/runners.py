@@ -187,6 +187,12 @@ def make_task_runner(cfg: dict) -> Any:
     if name == "threads":
         from prefect.task_runners import ThreadPoolTaskRunner
 
+        if cfg["max_workers"] != 1:
+            from meshon.contact.threads import limit_ipc_threads
+
+            # stages side by side in one process share ipctk's one thread setting: one stage's order-free checks on
+            # every core would run another's sums there too, whose last bits then vary
+            limit_ipc_threads(1)
         return ThreadPoolTaskRunner(max_workers=cfg["max_workers"])
     if name == "dask":
         try:

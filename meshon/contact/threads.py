@@ -43,6 +43,11 @@ def set_ipc_threads(threads: int, check_threads: int | None = None) -> None:
     ipctk.set_num_threads(_threads["sums"])
 
 
+def ipc_thread_counts() -> tuple[int, int]:
+    """ipctk's threads for (its sums and sets, its order-free answers), as :func:`set_ipc_threads` last set them."""
+    return _threads["sums"], _threads["checks"]
+
+
 def order_free(call: Callable[[], T], free: Callable[[T], bool] | None = None) -> T:
     """``call()`` (ipctk work) on the check threads; its answer if ``free`` accepts it (an answer every thread order
     gives; default: any), else ``call()`` again on the sums' threads (the answer a run on them alone gives)."""

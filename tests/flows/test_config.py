@@ -89,8 +89,16 @@ def test_launcher_configs_compose():
 def test_task_runner_from_config():
     from prefect.task_runners import ThreadPoolTaskRunner
 
-    runner = make_task_runner({"name": "threads", "max_workers": 3})
-    assert isinstance(runner, ThreadPoolTaskRunner) and runner._max_workers == 3
+    from meshon.contact.threads import ipc_thread_counts, limit_ipc_threads, set_ipc_threads
+
+    try:
+        runner = make_task_runner({"name": "threads", "max_workers": 3})
+        assert isinstance(runner, ThreadPoolTaskRunner) and runner._max_workers == 3
+        set_ipc_threads(1, 0)
+        assert ipc_thread_counts() == (1, 1)  # stages side by side: ipctk's checks stay on one thread (their sums' bits)
+    finally:
+        limit_ipc_threads(0)
+        set_ipc_threads(1)
     with pytest.raises(ValueError, match="threads' or 'dask"):
         make_task_runner({"name": "slurm"})
     if importlib.util.find_spec("prefect_dask") is None:
