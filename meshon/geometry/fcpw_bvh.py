@@ -10,11 +10,15 @@ distances up to ties between equally near triangles. Segment queries stay Open3D
 ray-cast costs no FCPW build. FCPW's weights are (u, v, 1 - u - v) of (v0, v1, v2).
 """
 
+from operator import attrgetter
+
 import fcpw
 import numpy as np
 
 from meshon.geometry.bvh import TriangleBVH
 from meshon.geometry.closest import closest_barycentrics, refuse_unplaced
+
+_PRIMITIVE = attrgetter("primitive_index")  # of an FCPW interaction (a C++ object: read one by one, this is the quickest)
 
 
 class FcpwBVH(TriangleBVH):
@@ -42,7 +46,7 @@ class FcpwBVH(TriangleBVH):
         hits = fcpw.interaction_3D_list()
         self._fcpw.find_closest_points(np.asfortranarray(points, dtype=np.float32),
                                        np.full(len(points), np.inf, np.float32), hits)  # unbounded radius
-        face = np.fromiter((hit.primitive_index for hit in hits), np.int64, len(hits))
+        face = np.fromiter(map(_PRIMITIVE, hits), np.int64, len(hits))
         refuse_unplaced(points, face >= 0)  # FCPW places every finite query (the radius is unbounded)
         return face, closest_barycentrics(points, self.vertices[self.faces[face]], lambda rows: _weights(hits, rows))
 
