@@ -25,10 +25,10 @@ device: auto             # torch device of every stage's tensors, SDS and the se
 torch_threads: 1         # torch's intra-op CPU threads where a stage runs (0 = torch's default, one per core): its tensors are small and
                          # its spinning threads contend with FCPW's and ipctk's parallel queries (1 thread: Init-Step 3 0.8x the time on
                          # 2 cores, the same results; docs/benchmarks/README.md). Part of the stage keys, like device.
-blas_threads: 1          # numpy's and scipy's BLAS threads where a stage runs (0 = OpenBLAS's default, one per core): its calls are
-                         # small and its spinning threads contend with ipctk's, Embree's and FCPW's (1 thread: the Step-4 benchmark
-                         # 0.86x the time on 2 cores); a threaded BLAS splits its sums by thread count, so 1 also makes the results the
-                         # same on any number of cores. Part of the stage keys, like torch_threads.
+blas_threads: 1          # numpy's and scipy's BLAS threads where a stage runs (0 = left as they are; OpenBLAS's own default is one per
+                         # core): its calls are small and its spinning threads contend with ipctk's, Embree's and FCPW's (1 thread: the
+                         # Step-4 benchmark 61.1 s against 70.3-71.7 s on 2 cores, one run); a threaded BLAS splits its sums by thread
+                         # count, so 1 also makes the results the same on any number of cores. Part of the stage keys, like torch_threads.
 pipeline: [init, step1, step2, step3, step4]      # the stages, in order (config sections; tasks/<stage>.py);
                          # 'pipeline=[init,step1,step2,step3]' gives the rigid result
 

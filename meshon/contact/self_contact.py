@@ -105,6 +105,7 @@ class SelfContact:
         self._clearance: Clearance | None = None  # the last contact set built, and the bound it gives near it
         self._free: np.ndarray | None = None  # the last shape the exact crossing test passed
         self._empty = ipctk.NormalCollisions()
+        self._cut = False  # the last own pairs' CCD cut its step short
 
     def _barrier_set(self, x: np.ndarray) -> tuple[np.ndarray, Any]:
         """The barrier's pairs at x (a superset: within offset + h + clearance; the barrier is 0 beyond offset + h),
@@ -132,7 +133,10 @@ class SelfContact:
             collisions.build(self.mesh, vertices, self.h + extra, self.offset)
             return collisions
 
-        collisions = order_free(build, lambda built: len(built) == 0)  # an empty set, in any thread order
+        if last is not None and len(last.collisions):  # in contact: this set will not be empty either
+            collisions = build()
+        else:
+            collisions = order_free(build, lambda built: len(built) == 0)  # an empty set, in any thread order
         bound = self.offset + self.h + extra  # no pair within it is missing from the set
         if len(collisions):
             bound = min(bound, float(np.sqrt(order_free(lambda: collisions.compute_minimum_distance(self.mesh,
@@ -195,8 +199,14 @@ class SelfContact:
             return 1.0
         if motion_is_free(start, end, separation, required, movers=2):  # too short to close any pair
             return 1.0
-        return order_free(lambda: float(ipctk.compute_collision_free_stepsize(
-            self.mesh, v0, v1, min_distance=required, narrow_phase_ccd=self.narrow_phase)), lambda t: t >= 1.0)
+        def bound() -> float:
+            return float(ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, min_distance=required,
+                                                              narrow_phase_ccd=self.narrow_phase))
+
+        # the whole step (1) is the same in any thread order; after a step an own pair cut, the next is likely cut too
+        t = bound() if self._cut else order_free(bound, lambda step: step >= 1.0)
+        self._cut = t < 1.0
+        return t
 
     def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
         return self.stepsize(start, end) >= 1.0
@@ -210,7 +220,8 @@ class SelfContact:
         clearance = self._clearance
         near = clearance if clearance is not None and clearance.lower_bound(x) > self.kept_distance else None
         proven = self.excluded_vertices == 0 and near is not None and near.crossing_free
-        crosses = False if proven else order_free(lambda: bool(ipctk.has_intersections(self.mesh, np.asfortranarray(x, np.float64))))
+        vertices = np.asfortranarray(x, np.float64)
+        crosses = False if proven else order_free(lambda: bool(ipctk.has_intersections(self.mesh, vertices)))
         if not crosses:  # proven or tested: a clearance built here next is crossing-free too
             self._free = np.array(x, copy=True)
             if near is not None:

@@ -12,6 +12,7 @@ bit. On the Step-4 benchmark's band the own pairs' sets are empty and their step
 take about half the time on 2 cores.
 """
 
+import os
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -19,46 +20,61 @@ import ipctk
 
 T = TypeVar("T")
 
-_threads = {"sums": 1, "checks": 1}  # ipctk's threads for order-dependent and order-free work
+_requested: dict[str, int | None] = {"sums": None, "checks": None}  # as last set (None: not set, TBB's default)
+_threads = {"sums": 0, "checks": 0}  # ipctk's threads for order-dependent and order-free work (0: not set yet)
 _limit = {"cores": 0}  # at most this many threads in this process (0: the cores it may use)
 
 
+def _cores() -> int:
+    """The cores this process may use and its limit allows (read without touching ipctk's setting: a stage running in
+    another thread of this process keeps its thread count throughout)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return min(cores, _limit["cores"]) if _limit["cores"] > 0 else cores
+
+
+def _apply() -> None:
+    cores = _cores()
+    sums = _requested["sums"]
+    checks = sums if _requested["checks"] is None else _requested["checks"]
+    _threads["sums"] = min(sums, cores) if sums else cores
+    _threads["checks"] = min(checks, cores) if checks else cores
+    ipctk.set_num_threads(_threads["sums"])
+
+
 def limit_ipc_threads(cores: int) -> None:
-    """At most ``cores`` ipctk threads in this process from now on (0: no limit), e.g. a worker process's share of
-    the machine when several run side by side."""
+    """At most ``cores`` ipctk threads in this process from now on, for its sums and its order-free answers alike
+    (0: no limit): a worker process's share of the machine when several run side by side."""
     _limit["cores"] = max(cores, 0)
+    _apply()
 
 
 def set_ipc_threads(threads: int, check_threads: int | None = None) -> None:
     """ipctk's threads for what follows: ``threads`` for its sums and contact sets (0: every core; 1 makes them,
     and so the stages, reproducible), ``check_threads`` for the answers no thread order changes (default: the same).
-    Both at most the cores this process may use (and :func:`limit_ipc_threads`)."""
-    ipctk.set_num_threads(0)  # TBB's default: the cores this process may use
-    available = ipctk.get_num_threads()
-    if _limit["cores"] > 0:
-        available = min(available, _limit["cores"])
-    _threads["sums"] = min(threads, available) if threads > 0 else available
-    checks = threads if check_threads is None else check_threads
-    _threads["checks"] = min(checks, available) if checks > 0 else available
-    ipctk.set_num_threads(_threads["sums"])
+    Both at most the cores this process may use (and :func:`limit_ipc_threads` allows)."""
+    _requested["sums"], _requested["checks"] = threads, check_threads
+    _apply()
 
 
 def ipc_thread_counts() -> tuple[int, int]:
-    """ipctk's threads for (its sums and sets, its order-free answers), as :func:`set_ipc_threads` last set them."""
+    """ipctk's threads for (its sums and sets, its order-free answers), as last set."""
+    if not _threads["sums"]:
+        _apply()
     return _threads["sums"], _threads["checks"]
 
 
 def order_free(call: Callable[[], T], free: Callable[[T], bool] | None = None) -> T:
     """``call()`` (ipctk work) on the check threads; its answer if ``free`` accepts it (an answer every thread order
     gives; default: any), else ``call()`` again on the sums' threads (the answer a run on them alone gives)."""
-    sums, checks = _threads["sums"], _threads["checks"]
+    sums, checks = ipc_thread_counts()
     if checks == sums:
         return call()
+    before = ipctk.get_num_threads()
     ipctk.set_num_threads(checks)
     try:
         answer = call()
     finally:
-        ipctk.set_num_threads(sums)
+        ipctk.set_num_threads(before)
     if free is None or free(answer):
         return answer
     return call()

@@ -62,12 +62,12 @@ def set_torch_threads(threads: int) -> None:
 
 
 def set_blas_threads(threads: int) -> None:
-    """The threads of numpy's and scipy's BLAS (OpenBLAS) in this process (0: their default, one per core).
+    """The threads of numpy's and scipy's BLAS (OpenBLAS) in this process (0: left as they are).
 
     Their calls here are small (L-BFGS dot products, SuperLU's kernels, 3 x 3 fits), and their threads spin
-    after each call, contending with ipctk's, Embree's and FCPW's for the cores: one thread was measured 0.86x
-    the time of the Step-4 benchmark on 2 cores (docs/benchmarks/README.md). A threaded BLAS splits its sums
-    by the thread count, so one thread also makes the results independent of the machine's core count."""
+    after each call, contending with ipctk's, Embree's and FCPW's for the cores: with one thread the Step-4
+    benchmark took 61.1 s against 70.3-71.7 s on 2 cores (one run; docs/benchmarks/README.md). A threaded BLAS
+    splits its sums by the thread count, so one thread also makes the results independent of the core count."""
     from threadpoolctl import threadpool_limits
 
     require(threads >= 0, f"blas_threads must be >= 0, got {threads}")

@@ -127,6 +127,8 @@ def test_blas_threads_are_set_for_numpy_and_scipy_and_zero_keeps_theirs():
         return {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"}
 
     with threadpool_limits(limits=None):  # whatever this test sets is undone after it
+        set_blas_threads(2)
+        assert blas_threads() == {2}
         set_blas_threads(1)
         assert blas_threads() == {1}
         set_blas_threads(0)  # their own setting stays

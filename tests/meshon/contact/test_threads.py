@@ -1,5 +1,7 @@
 """ipctk's threads: order-free answers on every core, everything else as on the sums' threads, to the bit."""
 
+import os
+
 import ipctk
 import numpy as np
 import pytest
@@ -14,11 +16,8 @@ CCD_TOLERANCE = compose_config()["step4"]["ccd_tolerance"]
 
 
 def _cores() -> int:
-    """The cores ipctk may use here (TBB's default concurrency)."""
-    ipctk.set_num_threads(0)
-    cores = ipctk.get_num_threads()
-    ipctk.set_num_threads(1)
-    return cores
+    """The cores this process may use (ipctk's setting untouched: other tests' stages keep theirs)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 pytestmark = pytest.mark.skipif(_cores() < 2, reason="needs two cores to run ipctk on two threads")
@@ -48,9 +47,11 @@ def test_a_free_answer_comes_from_the_check_threads_any_other_again_from_the_sum
     seen.clear()
     order_free(call, lambda answer: False)
     assert seen == [1]  # one thread count for both: computed once
-    limit_ipc_threads(1)  # a worker process's share: one core
     try:
-        set_ipc_threads(1, 0)
+        set_ipc_threads(0, 0)  # every core for both
+        assert ipctk.get_num_threads() >= 2
+        limit_ipc_threads(1)  # a worker process's share: one core, for both counts at once
+        assert ipctk.get_num_threads() == 1
         seen.clear()
         order_free(call, lambda answer: False)
         assert seen == [1]
