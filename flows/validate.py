@@ -51,7 +51,7 @@ def check_config(cfg: dict[str, Any]) -> None:
     if not (isinstance(cfg["torch_threads"], int) and cfg["torch_threads"] >= 0):
         raise ConfigError(f"torch_threads must be an integer >= 0 (0: torch's default), got {cfg['torch_threads']!r}")
     if not (isinstance(cfg["blas_threads"], int) and cfg["blas_threads"] >= 0):
-        raise ConfigError(f"blas_threads must be an integer >= 0 (0: OpenBLAS's default), got {cfg['blas_threads']!r}")
+        raise ConfigError(f"blas_threads must be an integer >= 0 (0: left as they are), got {cfg['blas_threads']!r}")
     check_bvh(BVHConfig(**cfg["bvh"]))
     for stage in stages:
         stage.spec.make_config(cfg[stage.section])

@@ -199,6 +199,7 @@ class SelfContact:
             return 1.0
         if motion_is_free(start, end, separation, required, movers=2):  # too short to close any pair
             return 1.0
+
         def bound() -> float:
             return float(ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, min_distance=required,
                                                               narrow_phase_ccd=self.narrow_phase))

@@ -21,7 +21,6 @@ import ipctk
 T = TypeVar("T")
 
 _requested: dict[str, int | None] = {"sums": None, "checks": None}  # as last set (None: not set, TBB's default)
-_threads = {"sums": 0, "checks": 0}  # ipctk's threads for order-dependent and order-free work (0: not set yet)
 _limit = {"cores": 0}  # at most this many threads in this process (0: the cores it may use)
 
 
@@ -32,20 +31,19 @@ def _cores() -> int:
     return min(cores, _limit["cores"]) if _limit["cores"] > 0 else cores
 
 
-def _apply() -> None:
+def ipc_thread_counts() -> tuple[int, int]:
+    """ipctk's threads for (its sums and sets, its order-free answers), as last set and limited."""
     cores = _cores()
     sums = _requested["sums"]
     checks = sums if _requested["checks"] is None else _requested["checks"]
-    _threads["sums"] = min(sums, cores) if sums else cores
-    _threads["checks"] = min(checks, cores) if checks else cores
-    ipctk.set_num_threads(_threads["sums"])
+    return (min(sums, cores) if sums else cores), (min(checks, cores) if checks else cores)
 
 
 def limit_ipc_threads(cores: int) -> None:
     """At most ``cores`` ipctk threads in this process from now on, for its sums and its order-free answers alike
     (0: no limit): a worker process's share of the machine when several run side by side."""
     _limit["cores"] = max(cores, 0)
-    _apply()
+    ipctk.set_num_threads(ipc_thread_counts()[0])
 
 
 def set_ipc_threads(threads: int, check_threads: int | None = None) -> None:
@@ -53,14 +51,7 @@ def set_ipc_threads(threads: int, check_threads: int | None = None) -> None:
     and so the stages, reproducible), ``check_threads`` for the answers no thread order changes (default: the same).
     Both at most the cores this process may use (and :func:`limit_ipc_threads` allows)."""
     _requested["sums"], _requested["checks"] = threads, check_threads
-    _apply()
-
-
-def ipc_thread_counts() -> tuple[int, int]:
-    """ipctk's threads for (its sums and sets, its order-free answers), as last set."""
-    if not _threads["sums"]:
-        _apply()
-    return _threads["sums"], _threads["checks"]
+    ipctk.set_num_threads(ipc_thread_counts()[0])
 
 
 def order_free(call: Callable[[], T], free: Callable[[T], bool] | None = None) -> T:
