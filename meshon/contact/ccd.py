@@ -49,11 +49,17 @@ def narrow_phase(tolerance: float, method: str = "tight_inclusion") -> "ipctk.Na
 class ContinuousCollision:
     """Step bound and step test for straight-line accessory motions (base static)."""
 
-    def __init__(self, problem: CompositionProblem, reach: float, min_distance: float, tolerance: float) -> None:
+    def __init__(self, problem: CompositionProblem, reach: float, min_distance: float, tolerance: float,
+                 local: LocalCollisionMesh | None = None) -> None:
+        """``local``: a collision mesh of ``reach`` to share (a barrier's: one that its evaluations keep near the
+        accessory covers most steps, and none is built twice); default: one of its own."""
         # a start closer than min_distance is expected (we then retry with half its separation);
         # ipctk would log a warning for every such try
         ipctk.set_logger_level(ipctk.LoggerLevel.error)
-        self.local = LocalCollisionMesh(problem, reach)
+        if local is not None and (local.problem is not problem or local.reach != reach):
+            raise ValueError(f"a shared collision mesh must be of the same problem and reach ({reach}), "
+                             f"got reach {local.reach}")
+        self.local = LocalCollisionMesh(problem, reach) if local is None else local
         self.min_distance = min_distance  # region units
         self.narrow_phase = narrow_phase(tolerance)
         self._separation: tuple[np.ndarray, float] | None = None

@@ -57,7 +57,7 @@ class IPCBarrier:
         self.area_weighted = area_weighted
         self.potential = ipctk.BarrierPotential(h, 1.0 / (2.0 * h * h))
         self.local = LocalCollisionMesh(problem, margin)
-        self._last: tuple[np.ndarray, np.ndarray, Any] | None = None
+        self._last: tuple[int, np.ndarray, np.ndarray, Any] | None = None  # (build, x, its vertices, its set)
 
     def offset_by(self, dmin: float) -> None:
         """Set the barrier's offset dmin (region units): it is infinite at distance dmin, 0 from dmin + h."""
@@ -78,15 +78,15 @@ class IPCBarrier:
         local = self.local
         if local.displacement(world) > self.margin - self.reach:
             local.build(world, self.faces, surface)
-            self._last = None
-        if self._last is not None and np.array_equal(self._last[0], world):
-            return self._last[1], self._last[2]  # the state an accept test just built (Step 3 re-evaluates it)
+        last = self._last
+        if last is not None and last[0] == local.builds and np.array_equal(last[1], world):
+            return last[2], last[3]  # the state an accept test just built on this mesh (Step 3 re-evaluates it)
         vertices = local.vertices(world)
         collisions = ipctk.NormalCollisions()
         collisions.use_area_weighting = self.area_weighted
         if local.mesh is not None:  # None: nothing near enough to meet
             collisions.build(local.candidates, local.mesh, vertices, self.h, self.dmin)
-        self._last = (world.copy(), vertices, collisions)
+        self._last = (local.builds, world.copy(), vertices, collisions)
         return vertices, collisions
 
     def min_distance(self, x: np.ndarray, surface: AccessorySurface) -> float:

@@ -28,7 +28,9 @@ and none can happen on the straight path from the clearance's crossing-free shap
 benchmark's soft band, whose own pairs never come within reach (its closest ones are neighbours in
 the surface), it spares most exact crossing tests (331 instead of 762 in 550 iterations) and some
 CCD sweeps; its sets are still rebuilt about once per step (the band deforms faster than the bound
-allows).
+allows). The same argument holds along a motion the step bound certified (every pair kept apart on
+it) from a crossing-free shape: a line-search shape on (or within rounding of) it needs no crossing
+test either.
 """
 
 from typing import Any
@@ -104,6 +106,7 @@ class SelfContact:
         self.clearance = clearance * self.h  # region units
         self._clearance: Clearance | None = None  # the last contact set built, and the bound it gives near it
         self._free: np.ndarray | None = None  # the last shape the exact crossing test passed
+        self._path: tuple[np.ndarray, np.ndarray, float] | None = None  # (start, end, kept): stepsize's last motion
         self._empty = ipctk.NormalCollisions()
         self._cut = False  # the last own pairs' CCD cut its step short
 
@@ -189,16 +192,26 @@ class SelfContact:
 
     def stepsize(self, start: np.ndarray, end: np.ndarray) -> float:
         """Largest t in [0, 1] such that start + t (end - start) keeps every own pair ``kept_distance`` apart."""
-        v0, v1 = np.asfortranarray(start, np.float64), np.asfortranarray(end, np.float64)
         required = self.kept_distance
         separation = self.min_distance_at(start)
-        if separation < required:  # a start already closer (after a clamp) may move away, not closer
+        if separation < required:  # a start closer (after a clamp) may move away, not closer
             required = 0.5 * separation
+        t = self._stepsize(start, end, separation, required)
+        # every pair stays at least `required` apart on start -> start + t (end - start); from a crossing-free start
+        # no shape on it crosses itself (a crossing begins with a contact), nor any shape near it (intersects)
+        if self._free is not None and np.array_equal(self._free, start):
+            self._path = (self._free, start + t * (end - start), required)
+        else:
+            self._path = None
+        return t
+
+    def _stepsize(self, start: np.ndarray, end: np.ndarray, separation: float, required: float) -> float:
         clearance = self._clearance
         if clearance is not None and clearance.lower_bound(start, end) > required:  # near a clearance: no pair closes
             return 1.0
         if motion_is_free(start, end, separation, required, movers=2):  # too short to close any pair
             return 1.0
+        v0, v1 = np.asfortranarray(start, np.float64), np.asfortranarray(end, np.float64)
 
         def bound() -> float:
             return float(ipctk.compute_collision_free_stepsize(self.mesh, v0, v1, min_distance=required,
@@ -209,6 +222,18 @@ class SelfContact:
         self._cut = t < 1.0
         return t
 
+    def _on_certified_path(self, x: np.ndarray) -> bool:
+        """Whether x (V, 3) lies so near the last motion :meth:`stepsize` certified from a crossing-free start that it
+        cannot cross itself: every vertex is less than half the separation the motion keeps from its place at the
+        motion's point nearest x, so every pair is still apart there and on the straight way to it."""
+        if self._path is None:
+            return False
+        start, end, kept = self._path
+        d = end - start  # (V, 3)
+        length = float(np.square(d).sum())
+        s = 0.0 if length == 0.0 else float(np.clip(((x - start) * d).sum() / length, 0.0, 1.0))
+        return 2.0 * float(np.sqrt(np.square(x - start - s * d).sum(axis=1).max())) < kept
+
     def step_is_free(self, start: np.ndarray, end: np.ndarray) -> bool:
         return self.stepsize(start, end) >= 1.0
 
@@ -216,11 +241,12 @@ class SelfContact:
         """Whether the accessory at x crosses itself outside its own input crossings (exact).
 
         Near a crossing-free clearance no crossing can have begun (its bound stays above the kept separation
-        along the way, a margin far above rounding); an input with crossings of its own always takes the exact
-        test (its zones' borders filter pairs by vertex, which the argument does not cover)."""
+        along the way, a margin far above rounding), nor on (or near) the motion :meth:`stepsize` last certified
+        from a crossing-free shape; an input with crossings of its own always takes the exact test (its zones'
+        borders filter pairs by vertex, which the argument does not cover)."""
         clearance = self._clearance
         near = clearance if clearance is not None and clearance.lower_bound(x) > self.kept_distance else None
-        proven = self.excluded_vertices == 0 and near is not None and near.crossing_free
+        proven = self.excluded_vertices == 0 and ((near is not None and near.crossing_free) or self._on_certified_path(x))
         vertices = np.asfortranarray(x, np.float64)
         crosses = False if proven else order_free(lambda: bool(ipctk.has_intersections(self.mesh, vertices)))
         if not crosses:  # proven or tested: a clearance built here next is crossing-free too

@@ -280,7 +280,8 @@ class LineSearchStep:
         run = self.run
         x = self.positions(alpha)
         moved = IntersectionTest(deformed_problem(run.problem, x[run.weld.index]), run.test)
-        if moved.intersects(Pose.identity(), containment=False):
+        # the CCD's collision mesh, when it covers x, tells which edges can touch the other mesh at all
+        if moved.intersects(Pose.identity(), containment=False, near=run.ccd.local, index=run.weld.index):
             return False
         if run.objective.self_contact is not None and run.objective.self_contact.intersects(x):
             return False
@@ -310,7 +311,8 @@ class ElasticRun:
         self.objective = ElasticObjective(problem, weld, material, cfg, guidance)
         self.test = IntersectionTest(deformed_problem(problem, weld.vertices[weld.index]))
         # steps keep the barrier's offset: min_separation (or half a closer start's separation)
-        self.ccd = ContinuousCollision(problem, cfg.ipc_margin, self.objective.barrier.dmin, cfg.ccd_tolerance)
+        barrier = self.objective.barrier  # its collision mesh serves the CCD too (the same reach: ipc_margin)
+        self.ccd = ContinuousCollision(problem, cfg.ipc_margin, barrier.dmin, cfg.ccd_tolerance, local=barrier.local)
         self.jacobians = self.system.jacobians(weld.vertices)  # (F, 3, 3)
         self.x = self.system.solve(self.jacobians)  # (V, 3) = the rest shape (each component keeps its centroid)
         self.memory = LBFGSMemory(cfg.memory, self.preconditioner(material))

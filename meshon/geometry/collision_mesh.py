@@ -11,7 +11,13 @@ Base-base and accessory-accessory pairs are filtered out (self-contact is not ou
 The broad phase of a build (:attr:`LocalCollisionMesh.candidates`) holds every pair of the mesh
 within ``reach`` of each other there; it is built on first use only (the continuous collision
 check runs ipctk's own swept broad phase and never asks for it).
+
+The same bounds tell which edges of either mesh can cross the other while the accessory stays
+within reach of the build (:meth:`LocalCollisionMesh.near_edges`): the exact crossing test of a
+step's end shape need not look at the rest (:meth:`meshon.geometry.intersection.IntersectionTest.intersects`).
 """
+
+from typing import Any
 
 import igl
 import ipctk
@@ -40,6 +46,9 @@ class LocalCollisionMesh:
         self.builds = 0
         self.mesh: ipctk.CollisionMesh | None = None
         self._rest: np.ndarray | None = None  # (Nb + Na', 3) the collision mesh's vertices at the last build
+        self.accessory_gap: np.ndarray | None = None  # (Va,) each accessory vertex's distance to the base at the last build
+        self.base_gap: np.ndarray | None = None  # (Vb,) each base vertex's to the accessory there (inf: outside its box)
+        self._near_edges: tuple[int, tuple[Any, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # near_edges' last answer
         self._candidates: ipctk.Candidates | None = None
 
     def displacement(self, world: np.ndarray) -> float:
@@ -60,6 +69,7 @@ class LocalCollisionMesh:
             gap[vertex_ids] = surface.distance(problem.base_vertices[vertex_ids])
         face_gap = gap[problem.base_faces[in_box]].min(axis=1) - self._longest_edge[in_box]  # lower bound
         near_faces = problem.base_faces[in_box[face_gap < reach]]
+        self.base_gap = gap
         ids, local_faces = np.unique(near_faces, return_inverse=True)
         self.base_points = problem.base_vertices[ids]  # (Nb, 3)
         self.n_base = len(ids)
@@ -68,6 +78,7 @@ class LocalCollisionMesh:
         acc_gap = problem.base_bvh.distance(world)  # (Va,) to the whole base
         acc_edge = np.linalg.norm(acc_tris - np.roll(acc_tris, 1, axis=1), axis=2).max(axis=1)
         acc_faces = acc_faces[acc_gap[acc_faces].min(axis=1) - acc_edge < reach]  # the accessory's near side
+        self.accessory_gap = acc_gap
         self.acc_ids, acc_local = np.unique(acc_faces, return_inverse=True)  # (Na',) accessory vertices used
         self.built_at = world.copy()
         self.built_reach = reach
@@ -84,6 +95,40 @@ class LocalCollisionMesh:
         patches = np.concatenate([np.zeros(self.n_base, np.int32), np.ones(len(self.acc_ids), np.int32)])
         self.mesh.can_collide = ipctk.make_vertex_patches_filter(patches)
         self._rest = np.asfortranarray(rest)
+
+    def near_edges(self, world: np.ndarray, accessory_edges: np.ndarray, accessory_faces: np.ndarray,
+                   base_edges: np.ndarray, base_lengths: np.ndarray,
+                   index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Indices of the accessory edges (Ea, 2), accessory faces (Fa, 3) and base edges (Eb, 2) (lengths (Eb,)) that can
+        touch the other mesh at accessory positions ``world``, or None when ``world`` lies beyond the build's reach
+        (nothing is known).
+
+        An edge's (a face's) distance to the other mesh at the build was at least its nearest end's minus its
+        (longest) length; the accessory has since moved no farther than ``built_reach``, so one whose bound exceeds
+        that cannot touch. ``index`` maps the vertices of ``world`` and ``accessory_edges`` to the built accessory's
+        (an unwelded copy of a welded build); None: the same. Base vertices outside the build's box have an
+        infinite gap: an edge between two of them lies outside the box (a face holding it would be in it), beyond reach.
+        """
+        if self.built_at is None or self.accessory_gap is None or self.base_gap is None:
+            return None
+        built = self.built_at if index is None else self.built_at[index]  # (V, 3) in the vertices of world
+        if len(world) != len(built) or float(np.sqrt(np.square(world - built).sum(axis=1).max())) > self.built_reach:
+            return None
+        given = (accessory_edges, accessory_faces, base_edges, index)
+        cached = self._near_edges
+        if cached is not None and cached[0] == self.builds and all(
+                mine is this for mine, this in zip(cached[1], given, strict=True)):
+            return cached[2]  # the same build and primitives: the same answer
+        gap = self.accessory_gap if index is None else self.accessory_gap[index]
+        a, b = accessory_edges[:, 0], accessory_edges[:, 1]
+        edges = np.minimum(gap[a], gap[b]) - np.linalg.norm(built[a] - built[b], axis=1)  # (Ea,) lower bounds
+        tris = built[accessory_faces]  # (Fa, 3, 3)
+        faces = gap[accessory_faces].min(axis=1) - np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)
+        base = np.minimum(self.base_gap[base_edges[:, 0]], self.base_gap[base_edges[:, 1]]) - base_lengths
+        near = (np.flatnonzero(edges <= self.built_reach), np.flatnonzero(faces <= self.built_reach),
+                np.flatnonzero(base <= self.built_reach))
+        self._near_edges = (self.builds, given, near)
+        return near
 
     @property
     def candidates(self) -> ipctk.Candidates:

@@ -33,6 +33,7 @@ from meshon.core.certificate import OWN_CROSSING_RINGS, Certificate
 from meshon.core.pose import Pose
 from meshon.core.problem import CompositionProblem
 from meshon.geometry.accessory import PosedAccessory
+from meshon.geometry.backend import make_bvh
 from meshon.geometry.bounds import BoxIndex
 from meshon.geometry.collision_mesh import LocalCollisionMesh
 from meshon.geometry.self_intersection import WeldedMesh, new_crossings
@@ -53,6 +54,7 @@ class IntersectionTest:
     _base_component_lo: np.ndarray  # (K, 3) component boxes
     _base_component_hi: np.ndarray
     _base_edges: BoxIndex  # the base edges' boxes (float32, padded)
+    _base_edge_lengths: np.ndarray  # (Eb,)
     _representatives: np.ndarray  # one vertex per accessory component
     _closed_faces: np.ndarray  # faces of the closed accessory components
     _edge_probe: tuple[np.ndarray, np.ndarray]  # the accessory edges: every PROBE_STRIDE-th, then the others
@@ -63,7 +65,7 @@ class IntersectionTest:
             self._winding = base_from._winding
             self._base_representatives = base_from._base_representatives
             self._base_component_lo, self._base_component_hi = base_from._base_component_lo, base_from._base_component_hi
-            self._base_edges = base_from._base_edges
+            self._base_edges, self._base_edge_lengths = base_from._base_edges, base_from._base_edge_lengths
         else:
             self._winding = igl.FastWindingNumberBVH()
             self._winding.init(np.ascontiguousarray(problem.base_vertices), np.ascontiguousarray(problem.base_faces))
@@ -78,6 +80,7 @@ class IntersectionTest:
             b1 = problem.base_vertices[problem.base_edges[:, 1]]
             self._base_edges = BoxIndex((0.5 * (b0 + b1)).astype(np.float32),  # (Eb, 3) box centres
                                         (0.5 * np.abs(b1 - b0) + 1e-6).astype(np.float32))  # half extents, padded
+            self._base_edge_lengths = np.linalg.norm(b1 - b0, axis=1)  # (Eb,)
         if base_from is not None and np.array_equal(base_from.problem.accessory_faces, problem.accessory_faces):
             self._representatives, self._closed_faces = base_from._representatives, base_from._closed_faces
         else:
@@ -155,18 +158,37 @@ class IntersectionTest:
         p1 = pose.inverse_apply(self.problem.base_vertices[edges[:, 1]])
         return ids, p0, p1
 
-    def intersects(self, pose: Pose, containment: bool = True) -> bool:
+    def intersects(self, pose: Pose, containment: bool = True, near: LocalCollisionMesh | None = None,
+                   index: np.ndarray | None = None) -> bool:
         """True when the posed accessory crosses or lies inside the base (early exit).
 
         ``containment=False`` tests crossings only: enough after a motion certified by continuous
         collision detection from an intersection-free start, since one mesh can only get inside
-        the other through a crossing.
+        the other through a crossing. ``near``: a collision mesh built near this pose (a step's CCD);
+        while the pose lies within its reach only the edges it finds near the other mesh are tested
+        (the others cannot touch it, :meth:`LocalCollisionMesh.near_edges`), else all. ``index`` maps
+        this accessory's vertices to ``near``'s (a welded build); None: the same.
         """
-        world = pose.apply(self.problem.accessory_vertices)
-        if self._some_accessory_edge_crosses(world):
-            return True
-        _, p0, p1 = self._base_edges_crossing(pose, world)
-        if self.problem.accessory_bvh.segments_hit(p0, p1).any():
+        problem = self.problem
+        world = pose.apply(problem.accessory_vertices)
+        nearby = None if near is None else near.near_edges(world, problem.accessory_edges, problem.accessory_faces,
+                                                           problem.base_edges, self._base_edge_lengths, index)
+        if nearby is None:
+            if self._some_accessory_edge_crosses(world):
+                return True
+            _, p0, p1 = self._base_edges_crossing(pose, world)
+            accessory = problem.accessory_bvh
+        else:
+            edges, base_edges = problem.accessory_edges[nearby[0]], problem.base_edges[nearby[2]]
+            if problem.base_bvh.segments_hit(world[edges[:, 0]], world[edges[:, 1]]).any():
+                return True
+            p0 = pose.inverse_apply(problem.base_vertices[base_edges[:, 0]])
+            p1 = pose.inverse_apply(problem.base_vertices[base_edges[:, 1]])
+            # a rigid accessory's BVH is built once; a deformed one's would be built for this shape alone (most of
+            # the test's time): then a BVH of its faces near the base, the only ones a base edge can cross
+            accessory = (problem.accessory_bvh if problem.accessory_rest is None else
+                         make_bvh(problem.accessory_vertices, problem.accessory_faces[nearby[1]], problem.bvh))
+        if accessory.segments_hit(p0, p1).any():
             return True
         if not containment:
             return False

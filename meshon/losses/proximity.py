@@ -8,6 +8,11 @@ can rank poses by tightness (Step 2, init).
 
 Distances are formed in torch from nearest points that a BVH finds (no gradient through the
 search); by Danskin's theorem this is the exact gradient of the point-to-mesh distance.
+
+A point provably beyond l adds l^2 and no gradient, so it needs no search: the accessory side
+skips the points outside the region's bounding sphere, and those whose last found distance minus
+how far they have moved since still exceeds l (the region is fixed, so a distance falls no faster
+than its point moves): most of a thin accessory's far side in Step 4.
 """
 
 from typing import TypeVar
@@ -20,6 +25,10 @@ from meshon.core.problem import CompositionProblem
 from meshon.geometry.bounds import bounding_sphere
 
 ArrayT = TypeVar("ArrayT", np.ndarray, torch.Tensor)
+
+# region units: a point is skipped for its last distance only when the bound clears l by this much (far above the
+# float32 search's rounding of a distance, so the point's value would have been clamped to l^2 exactly)
+FAR_MARGIN = 1e-5
 
 
 def masked_squared(d_sq: torch.Tensor, threshold: float) -> torch.Tensor:
@@ -68,6 +77,8 @@ class RegionSurface:
         self.bvh = problem.region_bvh
         self.triangles = problem.region_triangles  # (R, 3, 3)
         self.center, self.radius = bounding_sphere(problem.region_points)
+        # (N, 3) where each point of the last N-point query last had its distance found, and (N,) that distance
+        self._found: tuple[np.ndarray, np.ndarray] | None = None
 
     def nearest(self, points: np.ndarray) -> np.ndarray:
         """Nearest points (N, 3) on the region of base-frame points (N, 3)."""
@@ -79,11 +90,21 @@ class RegionSurface:
         return within_sphere(points, self.center, self.radius, threshold)
 
     def squared_distances(self, x: torch.Tensor, threshold: float | None) -> torch.Tensor:
-        """d(x_i, M_h)^2 (N,) of points x (N, 3), differentiable in x; l^2 where provably beyond l (not searched)."""
+        """d(x_i, M_h)^2 (N,) of points x (N, 3), differentiable in x; l^2 where provably beyond l (not searched:
+        outside the region's sphere, or beyond l by the distance the last call with N points found minus the motion since)."""
         xd = to_numpy(x)
         ids = self.candidates(xd, threshold)
-        nearest = on_device(self.nearest(xd[ids]), x)
-        return fill_far(len(x), ids, ((x[ids] - nearest) ** 2).sum(-1), threshold)
+        found = self._found
+        if threshold is not None and found is not None and len(found[0]) == len(xd):
+            # d(x) >= d(x_found) - |x - x_found|: still beyond l, no search
+            bound = found[1][ids] - np.sqrt(np.square(xd[ids] - found[0][ids]).sum(axis=1))
+            ids = ids[bound <= threshold + FAR_MARGIN]
+        nearest = self.nearest(xd[ids])  # (M, 3)
+        if found is None or len(found[0]) != len(xd):
+            found = self._found = (np.array(xd, copy=True), np.full(len(xd), -np.inf))
+        found[0][ids] = xd[ids]
+        found[1][ids] = np.sqrt(np.square(xd[ids] - nearest).sum(axis=1))
+        return fill_far(len(x), ids, ((x[ids] - on_device(nearest, x)) ** 2).sum(-1), threshold)
 
     def squared_distances_array(self, x: np.ndarray, threshold: float | None) -> np.ndarray:
         """:meth:`squared_distances` of fixed points (N, 3), without gradient."""

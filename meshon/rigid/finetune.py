@@ -222,7 +222,7 @@ def end_pose_test(problem: CompositionProblem, cfg: Step3Config, potential: Cont
             if potential.min_distance(world, PosedAccessory(problem, pose)) < cfg.min_separation:
                 return False
             return not test.intersects(pose, containment=False)
-        return not test.intersects(pose)
+        return not test.intersects(pose, near=ccd.local)  # only the edges the CCD's mesh finds near can cross
     return admissible
 
 
@@ -237,8 +237,10 @@ def finetune_one(problem: CompositionProblem, pose: Pose, cfg: Step3Config, prog
     kappa = cfg.barrier_weight
     if cfg.adaptive_stiffness:
         kappa = max(kappa, balancing_stiffness(distances, params, cfg))
-    ccd = ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation, cfg.ccd_tolerance) if cfg.ccd else None
     potential = contact_potential(problem, pose, cfg)
+    shared = potential.local if isinstance(potential, IPCBarrier) else None  # the IPC barrier's mesh serves the CCD too
+    ccd = (ContinuousCollision(problem, cfg.ipc_margin, cfg.min_separation, cfg.ccd_tolerance, local=shared)
+           if cfg.ccd else None)
     admissible = end_pose_test(problem, cfg, potential, test, ccd)
     if cfg.optimizer == "newton":
         assert isinstance(potential, IPCBarrier)  # Step3Config: newton needs barrier=ipc

@@ -1,6 +1,7 @@
 """Continuous collision detection: a step through a thin surface is stopped, a free step is not."""
 
 import numpy as np
+import pytest
 import trimesh
 import trimesh.transformations as tt
 
@@ -92,3 +93,23 @@ def test_a_motion_shorter_than_the_known_separation_skips_the_ccd_and_a_longer_o
     assert swept == []
     assert not path.step_is_free(start, start + 0.05 / problem.frames.region_diagonal * down * 2)  # through the sheet
     assert len(swept) == 1  # longer than the separation: the CCD decides
+
+
+def test_a_barriers_collision_mesh_shared_with_the_ccd_stays_its_own_when_the_ccd_rebuilds_it():
+    """Step 4 shares the barrier's collision mesh with the CCD: a long step rebuilds it around the start, and the
+    barrier's next evaluation, even at a shape it evaluated before, is on that new mesh (a fresh barrier's value)."""
+    problem = _box_over_sheet(height=0.01 + 0.004)  # the box's bottom 0.004 file units above the sheet
+    h = 0.006 / problem.frames.region_diagonal  # region units: the bottom is within the barrier's reach
+    barrier = IPCBarrier(problem, h, 3 * h)
+    with pytest.raises(ValueError, match="same problem and reach"):
+        ContinuousCollision(problem, reach=2 * h, min_distance=1e-4, tolerance=CCD_TOLERANCE, local=barrier.local)
+    ccd = ContinuousCollision(problem, reach=3 * h, min_distance=1e-4, tolerance=CCD_TOLERANCE, local=barrier.local)
+    start, _, surface, _ = _motion(problem, [0.0, 0.0, 0.0])
+    before = barrier.value_and_gradient(start, surface)
+    assert before[0] > 0 and barrier.local.builds == 1
+    _, far, _, _ = _motion(problem, [0.5, 0.0, 0.02])  # far longer than the mesh's reach: rebuilt around the start
+    assert ccd.step_is_free(start, far, problem.accessory_faces, surface)
+    assert barrier.local.builds == 2 and barrier.local.built_reach > 3 * h
+    again = barrier.value_and_gradient(start, surface)
+    fresh = IPCBarrier(problem, h, 3 * h).value_and_gradient(start, surface)
+    assert again[0] == pytest.approx(fresh[0], rel=1e-12) and np.allclose(again[1], fresh[1], rtol=1e-12, atol=0)

@@ -204,3 +204,31 @@ def test_an_input_that_crosses_itself_always_takes_the_exact_crossing_test(monke
         assert not contact.intersects(shape)
         contact.value_and_gradient(shape)
     assert len(calls) == 3
+
+
+def test_shapes_on_a_motion_the_step_bound_certified_from_a_crossing_free_shape_need_no_crossing_test(monkeypatch):
+    """Step 4's order (step bound, then crossing tests of line-search shapes on that motion): half the top layer pushed
+    down through the bottom one is cut short; shapes up to the cut are proven crossing-free without the exact test, the
+    end past it is tested (and crosses), and so are a shape off the certified motion and one from an unknown start."""
+    mesh = _two_layers(0.08)
+    contact = SelfContact(mesh.vertices, mesh.faces, mesh.edges, h=0.03, min_distance=1e-4, rings=2,
+                          ccd_tolerance=CCD_TOLERANCE)
+    calls = []
+    exact = ipctk.has_intersections
+    monkeypatch.setattr(ipctk, "has_intersections", lambda *args: calls.append(1) or exact(*args))
+    top = mesh.vertices[:, 2] > 0.01
+    start = mesh.vertices
+    assert not contact.intersects(start) and len(calls) == 1  # the accepted shape, tested
+    end = start.copy()
+    end[top & (start[:, 0] > 0.0), 2] -= 0.12  # half the top layer through the bottom one: a fold that crosses
+    t = contact.stepsize(start, end)
+    assert 0.5 < t < 0.7  # the layers meet at 0.08 / 0.12
+    for alpha in (0.8 * t, 0.5 * t, 0.1 * t):  # a line search's tries, all before the cut
+        assert not contact.intersects(start + alpha * (end - start))
+    assert len(calls) == 1  # proven, not tested
+    assert contact.intersects(end) and len(calls) == 2  # past the cut: tested, and it crosses
+    aside = start.copy()
+    aside[top, 0] += 0.2  # the top layer slid: free, but not on the certified motion
+    assert not contact.intersects(aside) and len(calls) == 3
+    contact.stepsize(end, start)  # from a shape not known to be crossing-free: nothing certified
+    assert contact.intersects(start + 0.1 * (end - start)) is False and len(calls) == 4

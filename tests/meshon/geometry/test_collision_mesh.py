@@ -1,11 +1,14 @@
-"""The local collision mesh's broad phase holds every pair that can come within reach before its next rebuild."""
+"""The local collision mesh holds every pair, and names every edge, that can come within reach before its next rebuild."""
 
 import ipctk
 import numpy as np
 import trimesh
 
+from meshon.core.pose import Pose
 from meshon.geometry.accessory import DeformedAccessory
 from meshon.geometry.collision_mesh import LocalCollisionMesh
+from meshon.geometry.intersection import IntersectionTest
+from meshon.geometry.normalize import deformed_problem
 from tests.conftest import problem_of
 
 MARGIN = 0.03  # region units: the collision mesh's reach (ipc_margin)
@@ -63,3 +66,43 @@ def test_a_build_that_nothing_queries_costs_no_broad_phase():
     assert local.candidates is first and len(first) > 0
     local.build(x + 0.02, problem.accessory_faces, DeformedAccessory(x + 0.02, problem.accessory_faces))
     assert local._candidates is None  # a rebuild drops the previous positions' pairs
+
+
+def test_only_the_edges_it_finds_near_can_cross_while_the_accessory_stays_within_reach():
+    """Built with the ball 0.8 margin above the sheet, then moved down (and sideways) by up to the whole margin, into
+    the sheet: every accessory and base edge that crosses the other mesh is among the near ones, the crossing test on
+    those alone answers as the full one (a rigid pose and a deformed copy), and they are a small part of all."""
+    problem, built_at = _ball_over_a_sheet(0.8 * MARGIN)
+    faces = problem.accessory_faces
+    local = LocalCollisionMesh(problem, MARGIN)
+    local.build(built_at, faces, DeformedAccessory(built_at, faces))
+    placed = problem.frames.matrix_to_pose(np.eye(4))
+    shift = built_at[0] - placed.apply(problem.accessory_vertices[:1])[0]  # the ball's offset above its input place
+    test = IntersectionTest(problem)
+    rng = np.random.default_rng(1)
+    answers = []
+    for depth in np.linspace(0.5, 0.999, 15):
+        sideways = rng.normal(size=2) * 0.3
+        motion = np.array([*sideways, -np.sqrt(1.0 - sideways @ sideways)]) * depth * MARGIN  # |motion| = depth margin
+        pose = Pose(placed.rotation, placed.translation + shift + motion, placed.scale)
+        moved = pose.apply(problem.accessory_vertices)
+        near = local.near_edges(moved, problem.accessory_edges, faces, problem.base_edges, test._base_edge_lengths)
+        assert near is not None
+        near_accessory, near_faces, near_base = near
+        crossing = np.flatnonzero(test._accessory_edges_crossing(moved))
+        p0, p1 = (pose.inverse_apply(problem.base_vertices[problem.base_edges[:, k]]) for k in (0, 1))
+        base_crossing = np.flatnonzero(problem.accessory_bvh.segments_hit(p0, p1))
+        crossed_faces = np.concatenate([problem.accessory_bvh.segments_first_face(p0, p1),
+                                        problem.accessory_bvh.segments_first_face(p1, p0)])
+        assert np.isin(crossing, near_accessory).all() and np.isin(base_crossing, near_base).all()
+        assert np.isin(crossed_faces[crossed_faces >= 0], near_faces).all()
+        full = test.intersects(pose, containment=False)
+        assert test.intersects(pose, containment=False, near=local) == full
+        deformed = IntersectionTest(deformed_problem(problem, moved), test)  # a deformed copy: BVH of its near faces
+        assert deformed.intersects(Pose.identity(), containment=False, near=local) == full
+        answers.append(full)
+    assert any(answers) and not all(answers)  # both verdicts occurred
+    assert len(near_accessory) < 0.5 * len(problem.accessory_edges) and len(near_faces) < 0.5 * len(faces)
+    assert len(near_base) < 0.05 * len(problem.base_edges)
+    assert local.near_edges(built_at - [0.0, 0.0, 1.01 * MARGIN], problem.accessory_edges, faces, problem.base_edges,
+                            test._base_edge_lengths) is None  # beyond the build's reach nothing is known

@@ -42,3 +42,31 @@ def test_tracked_surface_points_are_differentiable_in_both_meshes(rng):
     face = torch.tensor([0, 1, 1, 0, 1])
     bary = torch.tensor(rng.dirichlet(np.ones(3), size=5))
     assert torch.autograd.gradcheck(lambda p, v: squared_to_surface(p, v, faces, face, bary), (points, vertices))
+
+
+def test_points_proven_beyond_l_by_their_last_distance_are_not_searched_and_change_no_value(rng, monkeypatch):
+    """A cloud drifting toward and away from the region: every call equals a fresh surface's (no memory) bit for bit up
+    to l (beyond it both say at least l^2), points entering within l from beyond it included, while the search skips
+    those still provably beyond l."""
+    base = trimesh.creation.icosphere(3)
+    region = np.flatnonzero(base.triangles_center[:, 2] > 0.3)
+    problem = problem_of(base, trimesh.creation.box([0.2, 0.2, 0.2]), region)
+    remembering = RegionSurface(problem)
+    searched = []
+    nearest = remembering.nearest
+    monkeypatch.setattr(remembering, "nearest", lambda points: searched.append(len(points)) or nearest(points))
+    ell = 0.1
+    points = problem.region_points[rng.choice(len(problem.region_points), 300)] + rng.normal(size=(300, 3)) * 0.1
+    velocity = rng.normal(size=(300, 3)) * 0.01
+    entered = 0
+    for _ in range(30):
+        before = RegionSurface(problem).squared_distances_array(points, ell) < ell**2
+        points = points + velocity
+        value = remembering.squared_distances(torch.as_tensor(points), ell)
+        fresh = RegionSurface(problem).squared_distances(torch.as_tensor(points), ell)
+        assert torch.equal(masked_squared(value, ell), masked_squared(fresh, ell)) and (value >= ell**2).eq(
+            fresh >= ell**2).all()
+        entered += int(((value < ell**2).numpy() & ~before).sum())
+    assert entered > 0  # points came within l from beyond it: a bound that ignored their motion would miss them
+    candidates = len(RegionSurface(problem).candidates(points, ell))
+    assert searched[-1] < 0.7 * candidates  # most points beyond l were not searched again
