@@ -62,7 +62,7 @@ class ContinuousCollision:
         self.local = LocalCollisionMesh(problem, reach) if local is None else local
         self.min_distance = min_distance  # region units
         self.narrow_phase = narrow_phase(tolerance)
-        self._separation: tuple[np.ndarray, float] | None = None
+        self._separation: tuple[int, np.ndarray, float] | None = None  # (build, x, its separation)
 
     def _cover(self, start: np.ndarray, end: np.ndarray, faces: np.ndarray, surface: AccessorySurface) -> None:
         """Make sure the collision mesh holds every base face the motion start -> end can touch."""
@@ -71,13 +71,13 @@ class ContinuousCollision:
             return
         step = float(np.linalg.norm(end - start, axis=1).max())
         local.build(start, faces, surface, reach=max(local.reach, 2.0 * step))
-        self._separation = None
 
     def separation(self, world: np.ndarray) -> float:
         """Smallest accessory-base primitive distance at ``world``, if below ``min_distance`` (else min_distance)."""
-        if self._separation is not None and np.array_equal(self._separation[0], world):
-            return self._separation[1]
         local = self.local
+        cached = self._separation
+        if cached is not None and cached[0] == local.builds and np.array_equal(cached[1], world):
+            return cached[2]  # on this very mesh (a shared one is also rebuilt by its barrier)
         if local.mesh is None:
             return self.min_distance
         vertices = local.vertices(world)
@@ -93,7 +93,7 @@ class ContinuousCollision:
             return min(self.min_distance, float(np.sqrt(collisions.compute_minimum_distance(mesh, vertices))))
 
         value = order_free(smallest)
-        self._separation = (world.copy(), value)
+        self._separation = (local.builds, world.copy(), value)
         return value
 
     def _required_distance(self, start: np.ndarray) -> float:

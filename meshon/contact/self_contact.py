@@ -198,8 +198,9 @@ class SelfContact:
             required = 0.5 * separation
         t = self._stepsize(start, end, separation, required)
         # every pair stays at least `required` apart on start -> start + t (end - start); from a crossing-free start
-        # no shape on it crosses itself (a crossing begins with a contact), nor any shape near it (intersects)
-        if self._free is not None and np.array_equal(self._free, start):
+        # no shape on it crosses itself (a crossing begins with a contact), nor any shape near it (intersects); kept
+        # only with the full kept separation (a start closer than it leaves a margin that may be near rounding)
+        if required == self.kept_distance and self._free is not None and np.array_equal(self._free, start):
             self._path = (self._free, start + t * (end - start), required)
         else:
             self._path = None

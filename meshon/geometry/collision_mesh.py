@@ -30,6 +30,9 @@ from meshon.geometry.accessory import AccessorySurface
 # half the activation distance), so two boxes overlap when their primitives are within twice the radius;
 # the radius is padded by this fraction so that pairs at the limit survive rounding
 INFLATION_PAD = 1e-9
+# region units: near_edges counts an edge or face as near up to this beyond the reach (a gap is the exact distance to
+# the triangle a float32 search found nearest, which can exceed the true distance by its rounding)
+NEAR_PAD = 1e-6
 
 
 class LocalCollisionMesh:
@@ -111,10 +114,12 @@ class LocalCollisionMesh:
         """
         if self.built_at is None or self.accessory_gap is None or self.base_gap is None:
             return None
+        if index is not None and len(index) != len(world):
+            raise ValueError(f"near_edges: {len(world)} positions but an index of {len(index)}")
         built = self.built_at if index is None else self.built_at[index]  # (V, 3) in the vertices of world
         if len(world) != len(built) or float(np.sqrt(np.square(world - built).sum(axis=1).max())) > self.built_reach:
             return None
-        given = (accessory_edges, accessory_faces, base_edges, index)
+        given = (accessory_edges, accessory_faces, base_edges, base_lengths, index)
         cached = self._near_edges
         if cached is not None and cached[0] == self.builds and all(
                 mine is this for mine, this in zip(cached[1], given, strict=True)):
@@ -125,8 +130,8 @@ class LocalCollisionMesh:
         tris = built[accessory_faces]  # (Fa, 3, 3)
         faces = gap[accessory_faces].min(axis=1) - np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)
         base = np.minimum(self.base_gap[base_edges[:, 0]], self.base_gap[base_edges[:, 1]]) - base_lengths
-        near = (np.flatnonzero(edges <= self.built_reach), np.flatnonzero(faces <= self.built_reach),
-                np.flatnonzero(base <= self.built_reach))
+        limit = self.built_reach + NEAR_PAD
+        near = (np.flatnonzero(edges <= limit), np.flatnonzero(faces <= limit), np.flatnonzero(base <= limit))
         self._near_edges = (self.builds, given, near)
         return near
 

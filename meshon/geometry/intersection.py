@@ -174,25 +174,36 @@ class IntersectionTest:
         nearby = None if near is None else near.near_edges(world, problem.accessory_edges, problem.accessory_faces,
                                                            problem.base_edges, self._base_edge_lengths, index)
         if nearby is None:
-            if self._some_accessory_edge_crosses(world):
+            if self._some_accessory_edge_crosses(world) or self._base_edge_crosses(pose, world):
                 return True
-            _, p0, p1 = self._base_edges_crossing(pose, world)
-            accessory = problem.accessory_bvh
-        else:
-            edges, base_edges = problem.accessory_edges[nearby[0]], problem.base_edges[nearby[2]]
-            if problem.base_bvh.segments_hit(world[edges[:, 0]], world[edges[:, 1]]).any():
-                return True
-            p0 = pose.inverse_apply(problem.base_vertices[base_edges[:, 0]])
-            p1 = pose.inverse_apply(problem.base_vertices[base_edges[:, 1]])
-            # a rigid accessory's BVH is built once; a deformed one's would be built for this shape alone (most of
-            # the test's time): then a BVH of its faces near the base, the only ones a base edge can cross
-            accessory = (problem.accessory_bvh if problem.accessory_rest is None else
-                         make_bvh(problem.accessory_vertices, problem.accessory_faces[nearby[1]], problem.bvh))
-        if accessory.segments_hit(p0, p1).any():
+        elif self._near_edge_crosses(pose, world, nearby):
             return True
         if not containment:
             return False
         return bool(self._components_inside(world).any() or self._base_components_inside(pose) > 0)
+
+    def _base_edge_crosses(self, pose: Pose, world: np.ndarray) -> bool:
+        """Whether a base edge in the accessory's box crosses the accessory."""
+        _, p0, p1 = self._base_edges_crossing(pose, world)
+        return bool(self.problem.accessory_bvh.segments_hit(p0, p1).any())
+
+    def _near_edge_crosses(self, pose: Pose, world: np.ndarray, nearby: tuple[np.ndarray, np.ndarray, np.ndarray]) -> bool:
+        """Whether a near accessory edge crosses the base or a near base edge a near accessory face (``nearby``: the
+        indices :meth:`LocalCollisionMesh.near_edges` gave)."""
+        problem = self.problem
+        edges, faces, base_edges = problem.accessory_edges[nearby[0]], nearby[1], problem.base_edges[nearby[2]]
+        if problem.base_bvh.segments_hit(world[edges[:, 0]], world[edges[:, 1]]).any():
+            return True
+        if len(faces) == 0 or len(base_edges) == 0:  # no accessory face a base edge can reach, or no such edge
+            return False
+        p0 = pose.inverse_apply(problem.base_vertices[base_edges[:, 0]])
+        p1 = pose.inverse_apply(problem.base_vertices[base_edges[:, 1]])
+        # a rigid accessory's BVH is built once; a deformed one's would be built for this shape alone (most of the
+        # test's time with Embree, which builds on the first query): then one of its faces near the base, the only
+        # ones a base edge can cross
+        accessory = (problem.accessory_bvh if problem.accessory_rest is None else
+                     make_bvh(problem.accessory_vertices, problem.accessory_faces[faces], problem.bvh))
+        return bool(accessory.segments_hit(p0, p1).any())
 
     def certify(self, pose: Pose) -> Certificate:
         """Full penetration statistics (slower than :meth:`intersects`; used for reports)."""

@@ -75,6 +75,8 @@ class RigidDistances:
         query per side for the whole batch. The region side is the pose applied to each nearest point's
         local position (the same value as :meth:`proximity_terms`: a similarity maps barycentric
         combinations to barycentric combinations)."""
+        if self.threshold is not None and threshold > self.threshold:  # its entries beyond self.threshold are not searched
+            raise ValueError(f"batch_proximity_losses: l = {threshold} exceeds the distances' threshold {self.threshold}")
         n_region = len(self.region_points)
         x = batch.transform(self.acc_local_t)  # (P, Na, 3)
         acc_sq = self.region.squared_distances(x.reshape(-1, 3), self.threshold).reshape(x.shape[:2])  # (P, Na)

@@ -232,3 +232,8 @@ def test_shapes_on_a_motion_the_step_bound_certified_from_a_crossing_free_shape_
     assert not contact.intersects(aside) and len(calls) == 3
     contact.stepsize(end, start)  # from a shape not known to be crossing-free: nothing certified
     assert contact.intersects(start + 0.1 * (end - start)) is False and len(calls) == 4
+    close = start.copy()
+    close[top, 2] -= 0.08 - 0.5 * contact.kept_distance  # a start closer than the kept separation (after a clamp)
+    assert not contact.intersects(close) and len(calls) == 5
+    assert contact.stepsize(close, close + [0.01, 0.0, 0.0]) == 1.0  # free, keeping only half its separation
+    assert not contact.intersects(close + [0.005, 0.0, 0.0]) and len(calls) == 6  # too thin a margin: tested

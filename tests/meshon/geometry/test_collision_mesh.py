@@ -1,10 +1,14 @@
 """The local collision mesh holds every pair, and names every edge, that can come within reach before its next rebuild."""
 
+from dataclasses import replace
+
 import ipctk
 import numpy as np
+import pytest
 import trimesh
 
 from meshon.core.pose import Pose
+from meshon.core.problem import BVHConfig
 from meshon.geometry.accessory import DeformedAccessory
 from meshon.geometry.collision_mesh import LocalCollisionMesh
 from meshon.geometry.intersection import IntersectionTest
@@ -106,3 +110,23 @@ def test_only_the_edges_it_finds_near_can_cross_while_the_accessory_stays_within
     assert len(near_base) < 0.05 * len(problem.base_edges)
     assert local.near_edges(built_at - [0.0, 0.0, 1.01 * MARGIN], problem.accessory_edges, faces, problem.base_edges,
                             test._base_edge_lengths) is None  # beyond the build's reach nothing is known
+
+
+@pytest.mark.parametrize("backend", ["embree", "fcpw", "warp"])
+def test_base_edges_near_but_no_accessory_face_near_cross_nothing_on_every_backend(backend):
+    """A fine ring loose round a coarse cylinder: its long edges reach within the mesh's reach, no ring face does. The
+    deformed copy's test must not build a BVH of no faces (Warp's crashes on a query) and answers as the full test."""
+    if backend == "warp":
+        pytest.importorskip("warp", reason="warp-lang (the gpu extra) is not installed")
+    base = trimesh.creation.cylinder(radius=0.2, height=4.0, sections=12)
+    ring = trimesh.creation.torus(major_radius=0.5, minor_radius=0.1, major_sections=96, minor_sections=24)
+    problem = replace(problem_of(base, ring), bvh=BVHConfig(backend=backend, device="cpu", threads=0))
+    x = problem.frames.matrix_to_pose(np.eye(4)).apply(problem.accessory_vertices)
+    local = LocalCollisionMesh(problem, 0.03)
+    local.build(x, problem.accessory_faces, DeformedAccessory(x, problem.accessory_faces))
+    test = IntersectionTest(deformed_problem(problem, x))
+    near = local.near_edges(x, problem.accessory_edges, problem.accessory_faces, problem.base_edges,
+                            test._base_edge_lengths)
+    assert near is not None and len(near[0]) == len(near[1]) == 0 < len(near[2])  # the case under test
+    assert not test.intersects(Pose.identity(), containment=False, near=local)
+    assert not test.intersects(Pose.identity(), containment=False)

@@ -105,3 +105,5 @@ def test_a_batch_of_poses_has_each_poses_loss_and_gradient(torus_problem):
             assert torch.allclose(in_batch, grad, rtol=1e-9, atol=1e-12)  # no pose's gradient leaks into another
         assert float(values[-1]) == pytest.approx(0.25 * (64 + 64))  # every entry l^2
         assert len(set(np.round(values.detach().numpy(), 6))) == len(poses)
+    with pytest.raises(ValueError, match="exceeds the distances' threshold"):  # its entries beyond 0.5 are not searched
+        distances.batch_proximity_losses(PoseBatch(poses), 0.6)
