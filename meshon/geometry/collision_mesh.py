@@ -43,7 +43,7 @@ class LocalCollisionMesh:
         self.reach = reach  # region units
         tris = problem.base_vertices[problem.base_faces]  # (Fb, 3, 3)
         self._tri_lo, self._tri_hi = tris.min(axis=1), tris.max(axis=1)  # (Fb, 3) face boxes
-        self._longest_edge = np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)  # (Fb,)
+        self._longest_edge = longest_edges(tris)  # (Fb,)
         self.built_at: np.ndarray | None = None  # (Va, 3) accessory positions at the last build
         self.built_reach = reach
         self.builds = 0
@@ -79,7 +79,7 @@ class LocalCollisionMesh:
         acc_faces = faces[_proper(faces)]
         acc_tris = world[acc_faces]  # (Fa, 3, 3)
         acc_gap = problem.base_bvh.distance(world)  # (Va,) to the whole base
-        acc_edge = np.linalg.norm(acc_tris - np.roll(acc_tris, 1, axis=1), axis=2).max(axis=1)
+        acc_edge = longest_edges(acc_tris)
         acc_faces = acc_faces[acc_gap[acc_faces].min(axis=1) - acc_edge < reach]  # the accessory's near side
         self.accessory_gap = acc_gap
         self.acc_ids, acc_local = np.unique(acc_faces, return_inverse=True)  # (Na',) accessory vertices used
@@ -127,8 +127,7 @@ class LocalCollisionMesh:
         gap = self.accessory_gap if index is None else self.accessory_gap[index]
         a, b = accessory_edges[:, 0], accessory_edges[:, 1]
         edges = np.minimum(gap[a], gap[b]) - np.linalg.norm(built[a] - built[b], axis=1)  # (Ea,) lower bounds
-        tris = built[accessory_faces]  # (Fa, 3, 3)
-        faces = gap[accessory_faces].min(axis=1) - np.linalg.norm(tris - np.roll(tris, 1, axis=1), axis=2).max(axis=1)
+        faces = gap[accessory_faces].min(axis=1) - longest_edges(built[accessory_faces])  # (Fa,) lower bounds
         base = np.minimum(self.base_gap[base_edges[:, 0]], self.base_gap[base_edges[:, 1]]) - base_lengths
         limit = self.built_reach + NEAR_PAD
         near = (np.flatnonzero(edges <= limit), np.flatnonzero(faces <= limit), np.flatnonzero(base <= limit))
@@ -156,6 +155,11 @@ class LocalCollisionMesh:
         out = np.zeros((n_accessory, 3))
         out[self.acc_ids] = grad[self.n_base :]
         return out
+
+
+def longest_edges(triangles: np.ndarray) -> np.ndarray:
+    """Length (F,) of each triangle's (F, 3, 3) longest edge: no point of the triangle lies farther from any of its corners."""
+    return np.linalg.norm(triangles - np.roll(triangles, 1, axis=1), axis=2).max(axis=1)
 
 
 def _proper(faces: np.ndarray) -> np.ndarray:

@@ -151,12 +151,11 @@ class IntersectionTest:
         """The base edges whose boxes overlap the accessory's bounding box (only they can cross it)."""
         return self._base_edges.overlapping(world.min(axis=0), world.max(axis=0))
 
-    def _base_edges_crossing(self, pose: Pose, world: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        ids = self._nearby_base_edges(world)
+    def _base_segments(self, pose: Pose, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ends (K, 3), (K, 3) of the base edges ``ids`` (K,) in the accessory's local frame at ``pose``."""
         edges = self.problem.base_edges[ids]
-        p0 = pose.inverse_apply(self.problem.base_vertices[edges[:, 0]])
-        p1 = pose.inverse_apply(self.problem.base_vertices[edges[:, 1]])
-        return ids, p0, p1
+        return (pose.inverse_apply(self.problem.base_vertices[edges[:, 0]]),
+                pose.inverse_apply(self.problem.base_vertices[edges[:, 1]]))
 
     def intersects(self, pose: Pose, containment: bool = True, near: LocalCollisionMesh | None = None,
                    index: np.ndarray | None = None) -> bool:
@@ -184,20 +183,19 @@ class IntersectionTest:
 
     def _base_edge_crosses(self, pose: Pose, world: np.ndarray) -> bool:
         """Whether a base edge in the accessory's box crosses the accessory."""
-        _, p0, p1 = self._base_edges_crossing(pose, world)
+        p0, p1 = self._base_segments(pose, self._nearby_base_edges(world))
         return bool(self.problem.accessory_bvh.segments_hit(p0, p1).any())
 
     def _near_edge_crosses(self, pose: Pose, world: np.ndarray, nearby: tuple[np.ndarray, np.ndarray, np.ndarray]) -> bool:
         """Whether a near accessory edge crosses the base or a near base edge a near accessory face (``nearby``: the
         indices :meth:`LocalCollisionMesh.near_edges` gave)."""
         problem = self.problem
-        edges, faces, base_edges = problem.accessory_edges[nearby[0]], nearby[1], problem.base_edges[nearby[2]]
+        edges, faces, base_ids = problem.accessory_edges[nearby[0]], nearby[1], nearby[2]
         if problem.base_bvh.segments_hit(world[edges[:, 0]], world[edges[:, 1]]).any():
             return True
-        if len(faces) == 0 or len(base_edges) == 0:  # no accessory face a base edge can reach, or no such edge
+        if len(faces) == 0 or len(base_ids) == 0:  # no accessory face a base edge can reach, or no such edge
             return False
-        p0 = pose.inverse_apply(problem.base_vertices[base_edges[:, 0]])
-        p1 = pose.inverse_apply(problem.base_vertices[base_edges[:, 1]])
+        p0, p1 = self._base_segments(pose, base_ids)
         # a rigid accessory's BVH is built once; a deformed one's would be built for this shape alone (most of the
         # test's time with Embree, which builds on the first query): then one of its faces near the base, the only
         # ones a base edge can cross
@@ -210,7 +208,7 @@ class IntersectionTest:
         problem = self.problem
         world = pose.apply(problem.accessory_vertices)
         acc_cross = self._accessory_edges_crossing(world)
-        _, p0, p1 = self._base_edges_crossing(pose, world)
+        p0, p1 = self._base_segments(pose, self._nearby_base_edges(world))
         hit_faces = np.concatenate(
             [problem.accessory_bvh.segments_first_face(p0, p1), problem.accessory_bvh.segments_first_face(p1, p0)]
         )
