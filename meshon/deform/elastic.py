@@ -325,6 +325,7 @@ class ElasticRun:
         self.moved = 0.0
         self.rebuilt_at = 0  # iteration of the last rebuild of the region -> accessory pairs (0: built at the start)
         self.stiffened_at = 0  # iteration from which the losses are on the near-contact barrier's current stiffness
+        self.trial: Trial | None = None  # the evaluation at x (its graph kept: a change of weight needs no other)
         self.evaluate()
         self.contact = self.closest_contact()
 
@@ -341,8 +342,10 @@ class ElasticRun:
         """Loss, its terms and its gradient in J at the current shape (with SDS: a fresh sample at this shape
         unless ``resample`` is false, when only a deterministic weight changed).
 
-        ``trial``: the line search's evaluation at this very shape, whose terms are reused. The gradient
-        in J is the Poisson solve's adjoint applied to the gradient in the vertices (X = P(J), linear).
+        ``trial``: an evaluation at this very shape (the line search's, or the last one's when only a weight
+        or the SDS sample changed), whose terms and their graph are reused: the terms are functions of the
+        shape and the pairs held, so computing them again would give the same numbers. The gradient in J is
+        the Poisson solve's adjoint applied to the gradient in the vertices (X = P(J), linear).
         """
         objective = self.objective
         if self.guided and (resample or objective.sds_model is None):
@@ -356,7 +359,8 @@ class ElasticRun:
             terms["sds"] = value + (slope * (trial.leaf - anchor)).sum()
             sds_gradient = self.system.solve_adjoint(to_numpy(self.cfg.sds.weight * slope)).reshape(-1)
         loss = objective.total(terms)
-        (grad_x,) = torch.autograd.grad(loss, trial.leaf)  # (V, 3)
+        (grad_x,) = torch.autograd.grad(loss, trial.leaf, retain_graph=True)  # (V, 3); kept for a re-weighting
+        self.trial = trial
         self.loss, self.terms = float(loss.detach()), {k: float(v.detach()) for k, v in terms.items()}
         self.gradient_x = to_numpy(grad_x)  # (V, 3) d loss / d X
         self.gradient = self.system.solve_adjoint(self.gradient_x).reshape(-1)  # (9F,) d loss / d J
@@ -381,7 +385,7 @@ class ElasticRun:
         if stiffness != objective.contact_stiffness:
             objective.contact_stiffness = stiffness
             self.stiffened_at = len(self.history["loss"])  # the losses from here on are on the new kappa_c
-            self.evaluate(resample=False)  # the loss changed (not the shape)
+            self.evaluate(resample=False, trial=self.trial)  # the loss changed (not the shape, nor the terms)
         self.contact = contact
 
     def checks(self) -> list[PathCheck]:
@@ -421,7 +425,7 @@ class ElasticRun:
             self.memory.reset()
             self.rejected += 1
             if self.guided:  # no step along this sample's direction: the next try draws a fresh one
-                self.evaluate()
+                self.evaluate(trial=self.trial)
             return 0.0
         old_gradient = self.curvature_gradient
         self.jacobians = self.jacobians + alpha * direction.reshape(self.jacobians.shape)
@@ -472,7 +476,7 @@ class ElasticRun:
             if decay is not None:  # both barriers weaken, so contacts close in
                 self.objective.stiffness *= decay
                 self.objective.contact_stiffness *= decay
-                self.evaluate(resample=False)  # the loss changed (not the shape)
+                self.evaluate(resample=False, trial=self.trial)  # the loss changed (not the shape, nor the terms)
             elif len(self.history["loss"]) % self.cfg.rebuild_every == 0:
                 self.rebuild()
             alpha = self.step()

@@ -229,3 +229,37 @@ def test_the_near_contact_barrier_reaches_no_farther_than_the_starts_closest_con
     end_gap = float(np.min(result.vertices[:, 2]) - problem.base_vertices[:, 2].max())
     assert end_gap < 1.01 * gap  # not pushed off (before: to 3.4 times its gap in 100 iterations, still going)
     assert pose_metrics(deformed_problem(problem, result.vertices), Pose.identity())["intersection_free"]
+
+
+def test_a_change_of_stiffness_reweights_the_terms_it_has_instead_of_evaluating_them_again(cfg, monkeypatch):
+    """After the near-contact barrier stiffens, and at every settle step, only a weight of the loss changes: the
+    terms (and their graph) at the shape are reused, and the run is the one that evaluates them again, to the bit."""
+    import meshon.deform.elastic as elastic
+
+    problem, pose = _dome_on_bumps()
+    config = Step4Config(**{**cfg["step4"], "iterations": 20, "settle_iterations": 5, "proximity_weight": 3000.0})
+    fresh_trial = elastic.ElasticObjective.trial
+    counts = {"trials": 0}
+
+    def counted(self, x):
+        counts["trials"] += 1
+        return fresh_trial(self, x)
+
+    monkeypatch.setattr(elastic.ElasticObjective, "trial", counted)
+    reused = elastic_deform(problem, StageStart(pose), config)
+    reused_trials = counts["trials"]
+    reweighted = elastic.ElasticRun.evaluate
+
+    def evaluate_again(self, resample=True, trial=None):  # the terms computed anew at every evaluation
+        return reweighted(self, resample, None if trial is self.trial else trial)
+
+    monkeypatch.setattr(elastic.ElasticRun, "evaluate", evaluate_again)
+    counts["trials"] = 0
+    again = elastic_deform(problem, StageStart(pose), config)
+    stiffened = sum(b != a for a, b in zip(again.history["contact_stiffness"], again.history["contact_stiffness"][1:],
+                                           strict=False))
+    assert stiffened > 0
+    assert reused_trials <= counts["trials"] - stiffened  # the stiffening and the settle steps evaluated nothing
+    for key in ("loss", "step", "barrier", "contact", "proximity", "contact_stiffness"):
+        assert reused.history[key] == again.history[key], key
+    assert np.array_equal(reused.vertices, again.vertices)
