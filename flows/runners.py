@@ -13,6 +13,8 @@ while the other worker runs something else.
 
 import concurrent.futures
 import contextvars
+import functools
+import inspect
 import logging
 import logging.handlers
 import multiprocessing
@@ -22,6 +24,7 @@ from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
 from typing import Any
 
+import prefect
 from prefect.logging.handlers import APILogHandler
 from prefect.settings import get_current_settings
 from prefect.task_runners import ProcessPoolTaskRunner, TaskRunner
@@ -29,6 +32,40 @@ from prefect.task_runners import ProcessPoolTaskRunner, TaskRunner
 WAITING_THREADS = 4096  # at most this many submitted tasks wait for their upstream results at once
 LIBRARY_LOGGER = "meshon"  # the loggers whose records the workers send to the flow's process (meshon.*)
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")  # read when a library loads
+# What LoggingProcessPoolTaskRunner relies on of Prefect's ProcessPoolTaskRunner beyond its public API (as of
+# Prefect 3.9): methods it overrides or wraps (with their parameters, self left out) and attributes it reads or sets.
+# An upgrade of Prefect that changes them must fail loudly, not leave an override that nothing calls.
+PREFECT_METHODS = {
+    "_resolve_futures_and_submit": ("task", "task_run_id", "parameters", "wait_for", "dependencies", "context", "env"),
+    "_forward_subprocess_messages": (),
+}
+PREFECT_ATTRIBUTES = ("_max_workers", "_resolver_executor", "_initializer", "_initargs")
+
+
+def prefect_internals_changed(runner_class: type = ProcessPoolTaskRunner) -> list[str]:
+    """What of :data:`PREFECT_METHODS` and :data:`PREFECT_ATTRIBUTES` ``runner_class`` no longer has as expected
+    (empty: all of it)."""
+    problems = []
+    for name, expected in PREFECT_METHODS.items():
+        method = getattr(runner_class, name, None)
+        if not callable(method):
+            problems.append(f"no method {name}")
+            continue
+        parameters = tuple(inspect.signature(method).parameters)[1:]
+        if parameters != expected:
+            problems.append(f"{name}{parameters} instead of {name}{expected}")
+    runner = runner_class(max_workers=1)
+    problems.extend(f"no attribute {name}" for name in PREFECT_ATTRIBUTES if not hasattr(runner, name))
+    return problems
+
+
+@functools.cache
+def _check_prefect_internals() -> None:
+    problems = prefect_internals_changed()
+    if problems:
+        raise RuntimeError(f"task_runner.name=processes: flows/runners.py relies on internals of Prefect's "
+                           f"ProcessPoolTaskRunner that Prefect {prefect.__version__} changed ({'; '.join(problems)}); "
+                           "update LoggingProcessPoolTaskRunner, or use task_runner.name=threads or dask")
 
 
 def _initialize_worker(records: Any, level: int, threads: int) -> None:
@@ -75,6 +112,7 @@ class LoggingProcessPoolTaskRunner(ProcessPoolTaskRunner):
     exported: dict[str, str | None] = {}  # noqa: RUF012 - replaced, never mutated: environment values before __enter__
 
     def __init__(self, max_workers: int | None = None, threads_per_worker: int = 0) -> None:
+        _check_prefect_internals()
         super().__init__(max_workers=max_workers)
         self.threads_per_worker = threads_per_worker
         self.computing: dict[str, concurrent.futures.Future] = {}  # cache key -> done when its latest task ends

@@ -89,3 +89,43 @@ def test_two_chains_that_reach_the_same_pose_compute_what_follows_once(tmp_path,
     assert table.loc["ours", "region_gap_median"] == table.loc["init", "region_gap_median"]
     # the second chain waited in the flow's process, not in a worker holding the store's lock
     assert not [r for r in caplog.records if "another process is computing it" in r.getMessage()]
+
+
+def test_the_prefect_internals_the_worker_runner_relies_on_are_checked():
+    """LoggingProcessPoolTaskRunner overrides and reads private parts of Prefect's ProcessPoolTaskRunner: the installed
+    Prefect has them, and a Prefect that renamed, re-signed or dropped one is named, not silently run without it."""
+    from prefect.task_runners import ProcessPoolTaskRunner
+
+    from flows.runners import prefect_internals_changed
+
+    assert prefect_internals_changed() == []
+
+    class Renamed(ProcessPoolTaskRunner):
+        _forward_subprocess_messages = None  # as if Prefect had renamed it
+
+    class Resigned(ProcessPoolTaskRunner):
+        def _resolve_futures_and_submit(self, task, parameters, wait_for, context):  # as if Prefect had re-signed it
+            raise NotImplementedError
+
+    class Dropped(ProcessPoolTaskRunner):
+        def __init__(self, max_workers=None):
+            super().__init__(max_workers=max_workers)
+            del self._initargs  # as if Prefect no longer kept its initializer's arguments
+
+    assert prefect_internals_changed(Renamed) == ["no method _forward_subprocess_messages"]
+    (resigned,) = prefect_internals_changed(Resigned)
+    assert resigned.startswith("_resolve_futures_and_submit('task', 'parameters', 'wait_for', 'context') instead of")
+    assert prefect_internals_changed(Dropped) == ["no attribute _initargs"]
+
+
+def test_a_worker_runner_on_a_prefect_without_those_internals_stops_with_what_changed(monkeypatch):
+    import flows.runners as runners
+
+    monkeypatch.setattr(runners, "prefect_internals_changed", lambda: ["no method _forward_subprocess_messages"])
+    runners._check_prefect_internals.cache_clear()
+    try:
+        with pytest.raises(RuntimeError, match=r"Prefect 3\.\S+ changed \(no method _forward_subprocess_messages\).*"
+                                               r"task_runner\.name=threads"):
+            runners.LoggingProcessPoolTaskRunner(max_workers=1)
+    finally:
+        runners._check_prefect_internals.cache_clear()  # the next runner checks the real Prefect again
